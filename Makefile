@@ -1,0 +1,57 @@
+# nomo: one-command setup on a fresh Debian 12 (bookworm) or 13 (trixie).
+#   make demo   meshes + modal analysis of the default panel (installs first)
+#   make test   the default test suite (installs first)
+# Both are idempotent: a second run installs nothing.
+
+SHELL := /bin/bash
+VENV  := .venv
+PY    := $(VENV)/bin/python
+# Debian packages, used as the system ships them (never pip-installed).
+DEB_PACKAGES := python3-dolfinx python3-petsc4py python3-slepc4py python3-mpi4py \
+	python3-gmsh gmsh python3-h5py python3-scipy python3-matplotlib python3-pytest \
+	python3-venv python3-setuptools libopenblas0-pthread mpi-default-bin
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+DEMO_OUT ?= demo-output
+PYTEST_ARGS ?=
+
+.PHONY: all setup deb venv demo test test-mpi test-slow bench clean
+
+all: test
+
+setup: deb venv
+
+# Install only the packages that are missing (dpkg-query says which).
+deb:
+	@missing=$$(for p in $(DEB_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	    echo "nomo setup: installing Debian packages:" $$missing; \
+	    $(SUDO) apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+# A virtual environment on /usr/bin/python3 that sees Debian's packages,
+# with nomo installed in editable mode (re-installed when pyproject.toml changes).
+venv: $(VENV)/.nomo-installed
+
+$(VENV)/.nomo-installed: pyproject.toml | deb
+	@[ -x $(PY) ] || { echo "nomo setup: creating $(VENV)"; /usr/bin/python3 -m venv --system-site-packages $(VENV); }
+	@echo "nomo setup: installing nomo (editable) into $(VENV)"
+	@$(PY) -m pip install -q --no-build-isolation --no-deps --no-index -e .
+	@touch $@
+
+demo: setup
+	$(VENV)/bin/nomo demo -o $(DEMO_OUT)
+
+test: setup
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+test-slow: setup
+	$(PY) -m pytest -m slow $(PYTEST_ARGS)
+
+bench: setup
+	$(PY) bench/run_all.py
+
+clean:
+	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache
+	find . -name __pycache__ -prune -exec rm -rf {} +

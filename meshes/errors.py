@@ -1,0 +1,27 @@
+"""The exception hierarchy of nomo (meshes is the bottom package, so it lives here).
+
+Every error that bad input can cause is an :class:`InputError` whose message
+names the input, the value and the fix. Numerical failures that the
+mathematics can detect (non-convergence, lost orthogonality) are
+:class:`NumericalError` with the measured value in the message.
+"""
+
+
+class NomoError(Exception):
+    """Base class of all errors nomo raises on purpose."""
+
+
+class InputError(NomoError, ValueError):
+    """Bad input: a file, an option or a parameter. The message names it and the fix."""
+
+
+class MeshError(InputError):
+    """A mesh that fails a check (missing group, inverted cell, interior patch...)."""
+
+
+class NumericalError(NomoError, RuntimeError):
+    """A solver did not deliver what the mathematics promises; the message says what was measured."""
+
+
+class ConvergenceError(NumericalError):
+    """An iterative solver (eigen, Newton) stopped before converging."""

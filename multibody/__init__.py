@@ -1,0 +1,1 @@
+"""Light floating-frame multibody integrator (reads modal data files; never imports DOLFINx)."""

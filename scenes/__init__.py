@@ -1,0 +1,1 @@
+"""Scene schema, the plan, studies and the `nomo` command line."""

@@ -5,16 +5,21 @@ import contextlib
 
 import gmsh
 
+_depth = 0  # gmsh 4.8 has no gmsh.isInitialized(): count nested sessions ourselves
+
 
 @contextlib.contextmanager
 def gmsh_session(verbosity: int = 1, threads: int = 1):
     """Initialise gmsh for the duration of the block (finalised on every exit path).
 
-    verbosity: gmsh's General.Terminal level (0 silent, 1 errors, 5 everything).
+    Sessions nest: an inner one reuses the outer one and clears the model.
+    verbosity: gmsh's General.Verbosity (0 silent, 1 errors, 2 warnings, 5 everything).
     """
-    already = gmsh.isInitialized()
-    if not already:
-        gmsh.initialize(interruptible=False) if _has_interruptible() else gmsh.initialize()
+    global _depth
+    if _depth == 0:
+        # readConfigFiles=False keeps a user's ~/.gmshrc out of the geometry.
+        gmsh.initialize([], False)
+    _depth += 1
     try:
         gmsh.option.setNumber("General.Terminal", 1 if verbosity > 0 else 0)
         gmsh.option.setNumber("General.Verbosity", verbosity)
@@ -22,14 +27,6 @@ def gmsh_session(verbosity: int = 1, threads: int = 1):
         gmsh.clear()
         yield gmsh
     finally:
-        if not already:
+        _depth -= 1
+        if _depth == 0:
             gmsh.finalize()
-
-
-def _has_interruptible() -> bool:
-    import inspect
-
-    try:
-        return "interruptible" in inspect.signature(gmsh.initialize).parameters
-    except (TypeError, ValueError):
-        return False

@@ -1,0 +1,134 @@
+"""Eigenmodes of K φ = ω² M φ with SLEPc.
+
+Krylov–Schur with shift-and-invert and a direct Cholesky factorisation
+(MUMPS) of K − σM. For free bodies the six analytic rigid-body modes are
+deflated, so the elastic modes come out M-orthogonal to them. Each pair is
+checked by its residual; non-convergence raises ConvergenceError naming how
+many pairs converged.
+
+Solver options are a PETSc options dict under a prefix (default
+``nomo_eigen_``); the defaults are in :data:`DEFAULT_OPTIONS` and any of them
+can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from petsc4py import PETSc
+from slepc4py import SLEPc
+
+from meshes.errors import ConvergenceError, InputError, NumericalError
+
+DEFAULT_OPTIONS: dict[str, object] = {
+    "eps_type": "krylovschur",
+    "eps_tol": 1e-10,
+    "eps_max_it": 300,
+    "st_type": "sinvert",
+    "st_ksp_type": "preonly",
+    "st_pc_type": "cholesky",
+    "st_pc_factor_mat_solver_type": "mumps",
+    # MUMPS ordering SCOTCH (7=3) gave the fastest solves (notes/performance.md).
+    "st_mat_mumps_icntl_7": 3,
+}
+# Shift σ = −(2π·1 Hz)²: keeps K − σM positive definite for free bodies (Cholesky works)
+# and sits below every elastic eigenvalue, so the nearest eigenvalues are the lowest.
+DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
+# A computed mode below this frequency is a rigid-body mode (or a mechanism).
+RIGID_FREQUENCY_HZ = 1e-3
+
+
+@dataclass(frozen=True)
+class EigenResult:
+    """Eigenpairs in ascending order; vectors are M-normalised (φᵀMφ = 1)."""
+
+    eigenvalues: np.ndarray          # ω² in (rad/s)²
+    vectors: list = field(repr=False)  # PETSc.Vec each
+    residuals: np.ndarray            # SLEPc relative residual of each pair
+    iterations: int
+    n_converged: int
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return np.sqrt(np.clip(self.eigenvalues, 0.0, None)) / (2.0 * math.pi) * np.sign(self.eigenvalues)
+
+
+def solve_eigen(
+    K: PETSc.Mat,
+    M: PETSc.Mat,
+    n: int,
+    *,
+    deflation=(),
+    shift: float = DEFAULT_SHIFT,
+    options: dict | None = None,
+    prefix: str = "nomo_eigen_",
+    progress=None,
+) -> EigenResult:
+    """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
+
+    deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body).
+    progress:  callable(str) for progress lines (rank 0 prints), or None.
+    """
+    if int(n) != n or n < 1:
+        raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
+    n = int(n)
+    comm = K.getComm()
+    opts = PETSc.Options()
+    merged = {**DEFAULT_OPTIONS, **(options or {})}
+    we_set = []
+    for key, value in merged.items():
+        if not opts.hasName(prefix + key):  # options already in the database (PETSC_OPTIONS) win
+            opts.setValue(prefix + key, value)
+            we_set.append(prefix + key)
+
+    eps = SLEPc.EPS().create(comm)
+    try:
+        eps.setOptionsPrefix(prefix)
+        eps.setOperators(K, M)
+        eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
+        eps.setDimensions(nev=n)
+        eps.setTarget(shift)
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
+        eps.getST().setShift(shift)
+        if deflation:
+            eps.setDeflationSpace(list(deflation))
+        if progress is not None:
+            def monitor(eps_, its, nconv, eig, err):
+                progress(f"eigen: iteration {its}, {min(nconv, n)}/{n} pairs converged")
+            eps.setMonitor(monitor)
+        eps.setFromOptions()
+        eps.solve()
+        nconv = eps.getConverged()
+        its = eps.getIterationNumber()
+        if nconv < n:
+            raise ConvergenceError(
+                f"eigensolver did not converge: {nconv} of {n} pairs after {its} iterations "
+                f"(reason {eps.getConvergedReason()}); raise -{prefix}eps_max_it or check the supports"
+            )
+        tol, _ = eps.getTolerances()
+        pairs = []
+        for i in range(nconv):
+            vr = K.createVecRight()
+            lam = eps.getEigenpair(i, vr).real
+            err = eps.computeError(i, SLEPc.EPS.ErrorType.RELATIVE)
+            pairs.append((lam, vr, err))
+        pairs.sort(key=lambda p: p[0])
+        pairs = pairs[:n]
+        residuals = np.array([p[2] for p in pairs])
+        worst = float(residuals.max())
+        if not worst <= 100.0 * tol:
+            raise NumericalError(
+                f"eigenpairs fail their residual check: max relative residual {worst:.3e} (tol {tol:.1e})"
+            )
+        return EigenResult(
+            eigenvalues=np.array([p[0] for p in pairs]),
+            vectors=[p[1] for p in pairs],
+            residuals=residuals,
+            iterations=its,
+            n_converged=nconv,
+        )
+    finally:
+        eps.destroy()
+        for name in we_set:  # leave the global options database as we found it
+            opts.delValue(name)

@@ -1,0 +1,79 @@
+"""A modal analysis of one body: assemble K and M, fix patches or deflate the
+rigid-body modes, solve, and report. This is what `nomo modes` runs.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from meshes.errors import MeshError
+from reduction.eigen import RIGID_FREQUENCY_HZ, EigenResult, solve_eigen
+from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
+from reference.body_mesh import BodyMesh
+from reference.elasticity import ElasticBody, assemble_mass, assemble_stiffness, elastic_body
+from reference.supports import clamp_patches
+
+# A rigid-body vector with ||K r|| / (||K|| ||r||) above this is not in K's null space.
+NULL_SPACE_TOL = 1e-8
+
+
+@dataclass
+class ModalAnalysis:
+    body: ElasticBody
+    result: EigenResult
+    fixed: tuple[str, ...]
+    rigid_modes: int | None               # free bodies: rigid-body modes found (6 for a connected solid)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return self.result.frequencies_hz
+
+    def mode_functions(self):
+        return [self.body.function(f"mode_{i + 1}", v) for i, v in enumerate(self.result.vectors)]
+
+
+def modal_analysis(body: BodyMesh, *, n: int = 10, degree: int = 2, materials=None, fix=(),
+                   options: dict | None = None, progress=None) -> ModalAnalysis:
+    """The n lowest elastic modes of ``body``; free-free when ``fix`` is empty.
+
+    Free-free: the six analytic rigid-body modes are verified to lie in K's
+    null space and deflated; a further computed mode below 1 mHz means a
+    mechanism (e.g. two volumes not connected) and raises MeshError.
+    """
+    fix = tuple(fix)
+    t0 = time.perf_counter()
+    eb = elastic_body(body, degree=degree, materials=materials)
+    bcs = clamp_patches(eb.V, body, fix) if fix else []
+    timings = {"setup": time.perf_counter() - t0}
+    t1 = time.perf_counter()
+    K = assemble_stiffness(eb, bcs)
+    M = assemble_mass(eb, bcs)
+    timings["assembly"] = time.perf_counter() - t1
+    deflation = []
+    if not fix:
+        template = K.createVecRight()
+        deflation = rigid_mode_vecs(template, eb.owned_node_coordinates())
+        res = null_space_residuals(K, deflation)
+        if res.max() > NULL_SPACE_TOL:
+            raise MeshError(
+                f"{body.source}: rigid-body modes are not in the stiffness null space "
+                f"(max residual {res.max():.2e}, tol {NULL_SPACE_TOL:.0e}); is the mesh valid?"
+            )
+    t2 = time.perf_counter()
+    result = solve_eigen(K, M, n, deflation=deflation, options=options, progress=progress)
+    timings["eigen"] = time.perf_counter() - t2
+    rigid = None
+    low = result.frequencies_hz < RIGID_FREQUENCY_HZ
+    if low.any():
+        what = "free body" if not fix else f"body fixed at {', '.join(fix)}"
+        raise MeshError(
+            f"{body.source}: {int(low.sum())} mode(s) below {RIGID_FREQUENCY_HZ * 1e3:.0f} mHz in the {what} "
+            f"(lowest {result.frequencies_hz[0]:.3g} Hz): a mechanism — unconnected volumes or too few supports"
+        )
+    if not fix:
+        rigid = len(deflation)
+    return ModalAnalysis(eb, result, fix, rigid, timings)

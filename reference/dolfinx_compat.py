@@ -1,0 +1,219 @@
+"""The one place that knows which DOLFINx is running.
+
+nomo supports DOLFINx 0.5.2 (Debian 12) and 0.9 (Debian 13); 0.10/0.11 changes
+known from upstream are prepared where cheap (``dolfinx.io.gmsh`` replacing
+``gmshio``, ``model_to_mesh`` returning a named tuple, ``assemble_matrix``'s
+diagonal keyword renamed). Every other module calls these functions and never
+branches on the version. Facts: shared/notes/dolfinx-versions.md.
+"""
+from __future__ import annotations
+
+import logging
+
+import dolfinx
+import dolfinx.fem
+import dolfinx.fem.petsc
+import dolfinx.geometry
+import dolfinx.io
+import numpy as np
+from petsc4py import PETSc
+
+VERSION: tuple[int, int, int] = tuple(int(p) for p in dolfinx.__version__.split(".")[:3])  # type: ignore[assignment]
+_V09 = VERSION >= (0, 9, 0)
+_V010 = VERSION >= (0, 10, 0)
+SCALAR = PETSc.ScalarType
+
+if VERSION < (0, 9, 0):
+    # The 0.5 JIT logs every compiler call at INFO level on the root logger.
+    # ffcx calls logging.basicConfig() and setuptools' compiler log then reaches
+    # the root handler at INFO: keep that handler to warnings and errors.
+    for _handler in logging.getLogger().handlers:
+        _handler.setLevel(logging.WARNING)
+
+
+def _gmsh_io():
+    if _V010:
+        import dolfinx.io.gmsh as gmsh_io  # 0.10 renamed gmshio
+    else:
+        from dolfinx.io import gmshio as gmsh_io
+    return gmsh_io
+
+
+# ---------------------------------------------------------------- spaces
+def vector_space(mesh, degree: int, family: str = "Lagrange"):
+    """Vector-valued (3 components) Lagrange space of the given degree."""
+    if _V09:
+        return dolfinx.fem.functionspace(mesh, (family, degree, (mesh.geometry.dim,)))
+    return dolfinx.fem.VectorFunctionSpace(mesh, (family, degree))
+
+
+def scalar_space(mesh, family: str, degree: int):
+    """Scalar space, e.g. ("DG", 0) for piecewise-constant material fields."""
+    if _V09:
+        return dolfinx.fem.functionspace(mesh, (family, degree))
+    return dolfinx.fem.FunctionSpace(mesh, (family, degree))
+
+
+def tensor_space(mesh, family: str, degree: int):
+    """3x3 tensor-valued space (stresses)."""
+    if _V09:
+        d = mesh.geometry.dim
+        return dolfinx.fem.functionspace(mesh, (family, degree, (d, d)))
+    return dolfinx.fem.TensorFunctionSpace(mesh, (family, degree))
+
+
+def cell_dofs(V) -> np.ndarray:
+    """(n_local_cells, dofs per cell) array of the dofmap (block indices)."""
+    lst = V.dofmap.list
+    if hasattr(lst, "array") and not isinstance(lst, np.ndarray):  # 0.5: AdjacencyList
+        return np.asarray(lst.array).reshape(len(lst.offsets) - 1, -1)
+    return np.asarray(lst)
+
+
+def geometry_degree(mesh) -> int:
+    """Polynomial degree of the coordinate element (1 or 2)."""
+    cmap = mesh.geometry.cmap
+    return int(cmap.degree if not callable(getattr(cmap, "degree", None)) else cmap.degree())
+
+
+def cell_name(mesh) -> str:
+    """'tetrahedron' or 'hexahedron'."""
+    return mesh.topology.cell_type.name
+
+
+def interpolation_points(V):
+    pts = V.element.interpolation_points
+    return pts() if callable(pts) else pts
+
+
+# ---------------------------------------------------------------- mesh from gmsh
+def model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
+    """gmsh model on rank ``rank`` -> (mesh, cell_tags, facet_tags) on every rank of ``comm``."""
+    gmsh_io = _gmsh_io()
+    out = gmsh_io.model_to_mesh(model, comm, rank, gdim=gdim)
+    if hasattr(out, "mesh"):  # 0.10+: MeshData named tuple
+        return out.mesh, out.cell_tags, out.facet_tags
+    return out[0], out[1], out[2]
+
+
+def create_connectivity(mesh, d0: int, d1: int) -> None:
+    # 0.9+ raises when a connectivity is read before it exists; create it explicitly.
+    mesh.topology.create_connectivity(d0, d1)
+
+
+# ---------------------------------------------------------------- forms and assembly
+def form(ufl_form, jit_options: dict | None = None):
+    if jit_options is None:
+        return dolfinx.fem.form(ufl_form)
+    if _V09:
+        return dolfinx.fem.form(ufl_form, jit_options=jit_options)
+    return dolfinx.fem.form(ufl_form, jit_params=jit_options)
+
+
+def assemble_matrix(a, bcs=(), diagonal: float = 1.0) -> PETSc.Mat:
+    """Assembled PETSc matrix; rows/columns of Dirichlet DOFs get ``diagonal``."""
+    # The diagonal keyword changed name in 0.10 (diag): pass it positionally.
+    A = dolfinx.fem.petsc.assemble_matrix(a, list(bcs), diagonal)
+    A.assemble()
+    return A
+
+
+def assemble_vector(L) -> PETSc.Vec:
+    """Assembled PETSc vector with ghost contributions added (not yet BC-modified)."""
+    b = dolfinx.fem.petsc.assemble_vector(L)
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    return b
+
+
+def apply_lifting(b, a_forms, bcs_per_form, x0=None, scale: float = 1.0) -> None:
+    args = [b, a_forms, bcs_per_form]
+    if x0 is not None:
+        args.append(x0)
+        args.append(scale)  # 'scale' (0.5) became 'alpha' (0.9): positional on all versions
+    dolfinx.fem.petsc.apply_lifting(*args)
+
+
+def set_bc(b, bcs, x0=None, scale: float = 1.0) -> None:
+    if x0 is None:
+        dolfinx.fem.petsc.set_bc(b, list(bcs))
+    else:
+        dolfinx.fem.petsc.set_bc(b, list(bcs), x0, scale)
+
+
+def petsc_vec(u) -> PETSc.Vec:
+    """The PETSc Vec that wraps a Function's values (shares memory)."""
+    return u.x.petsc_vec if _V09 else u.vector
+
+
+def new_petsc_vec(V) -> PETSc.Vec:
+    """A fresh PETSc Vec with V's parallel layout (owned + ghosts), zeroed."""
+    return petsc_vec(dolfinx.fem.Function(V)).copy()
+
+
+# ---------------------------------------------------------------- geometry
+def bb_tree(mesh):
+    tdim = mesh.topology.dim
+    if _V09:
+        return dolfinx.geometry.bb_tree(mesh, tdim)
+    return dolfinx.geometry.BoundingBoxTree(mesh, tdim)
+
+
+def compute_collisions(tree, points):
+    if _V09:
+        return dolfinx.geometry.compute_collisions_points(tree, points)
+    return dolfinx.geometry.compute_collisions(tree, points)
+
+
+# ---------------------------------------------------------------- output
+def write_xdmf(path: str, mesh, functions_by_time: list[tuple[float, list]], meshtags=()) -> None:
+    """Write the mesh and Functions (at the given 'times', e.g. mode indices) to XDMF.
+
+    XDMF stores point values on the mesh's own geometry: 0.9 raises for a
+    function whose degree differs from the mesh's (0.5 silently writes vertex
+    values), so every function is interpolated into a vector Lagrange space of
+    the geometry's degree first, on all versions.
+    """
+    gdeg = geometry_degree(mesh)
+    spaces: dict = {}
+    with dolfinx.io.XDMFFile(mesh.comm, path, "w") as xdmf:
+        xdmf.write_mesh(mesh)
+        for tags in meshtags:
+            if _V09:
+                xdmf.write_meshtags(tags, mesh.geometry)
+            else:
+                xdmf.write_meshtags(tags)
+        for t, funcs in functions_by_time:
+            for u in funcs:
+                key = (u.name, u.function_space.dofmap.index_map_bs)
+                if key not in spaces:
+                    bs = u.function_space.dofmap.index_map_bs
+                    W = vector_space(mesh, gdeg) if bs == mesh.geometry.dim else scalar_space(mesh, "Lagrange", gdeg)
+                    w = dolfinx.fem.Function(W, name=u.name)
+                    spaces[key] = w
+                w = spaces[key]
+                w.interpolate(u)
+                w.x.scatter_forward()
+                xdmf.write_function(w, float(t))
+
+
+def versions() -> dict[str, str]:
+    """Library versions for provenance and `nomo info --system`."""
+    import petsc4py
+    import slepc4py
+    import ufl
+
+    out = {
+        "dolfinx": dolfinx.__version__,
+        "ufl": getattr(ufl, "__version__", "?"),
+        "petsc": ".".join(str(v) for v in PETSc.Sys.getVersion()),
+        "petsc4py": petsc4py.__version__,
+        "slepc4py": slepc4py.__version__,
+    }
+    try:
+        from slepc4py import SLEPc
+
+        out["slepc"] = ".".join(str(v) for v in SLEPc.Sys.getVersion())
+    except Exception as exc:  # noqa: BLE001 - provenance only
+        out["slepc"] = f"unavailable ({exc})"
+    out["numpy"] = np.__version__
+    return out

@@ -1,0 +1,57 @@
+"""The `nomo` command.
+
+    nomo mesh NAME [--size H] [--order 1|2] [--hex|--tet] [--set key=value ...] -o FILE.msh
+    nomo info FILE [--material M] [--json]      what a mesh file holds
+    nomo info --system                          BLAS, DOLFINx, PETSc, SLEPc, MPI in use
+    nomo modes FILE.msh [--material M] [--fix SURFACE ...] [--degree 1|2] [--n N] [-o OUT.xdmf] [--json]
+    nomo demo [-o DIR]                          the main job end to end on built-in defaults
+
+Every command validates its input before any work starts; errors name the
+input, the value and the fix, and exit with status 2. Run under `mpirun -n N`
+for the parallel commands (modes); output is printed by rank 0.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from meshes.errors import InputError, NomoError
+
+
+def _parser() -> argparse.ArgumentParser:
+    from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd
+
+    p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
+                                "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for mod in (mesh_cmd, info_cmd, modes_cmd, demo_cmd):
+        mod.register(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except InputError as exc:
+        _report(f"nomo {args.command}: error: {exc}")
+        return 2
+    except NomoError as exc:
+        _report(f"nomo {args.command}: failed: {exc}")
+        return 1
+
+
+def _report(msg: str) -> None:
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.rank == 0:
+        print(msg, file=sys.stderr, flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

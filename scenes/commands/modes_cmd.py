@@ -1,0 +1,94 @@
+"""`nomo modes`: the lowest eigenfrequencies of a meshed body, mode shapes for ParaView."""
+from __future__ import annotations
+
+import os
+
+from mpi4py import MPI
+
+from meshes.errors import InputError
+from scenes.commands.common import add_material_argument, parse_materials
+from scenes.console import Console
+
+
+def register(sub) -> None:
+    p = sub.add_parser("modes", help="eigenfrequencies and mode shapes of a mesh (SLEPc)",
+                       description="The N lowest eigenfrequencies with vector Lagrange elements of the given "
+                                   "degree; free-free when nothing is fixed (the six rigid-body modes are "
+                                   "deflated and counted, frequencies_hz holds the elastic modes).")
+    p.add_argument("mesh", metavar="FILE.msh")
+    add_material_argument(p)
+    p.add_argument("--fix", action="append", default=[], metavar="SURFACE",
+                   help="clamp this surface patch (all DOFs on it fixed; repeatable)")
+    p.add_argument("--degree", type=int, default=2, help="displacement element degree, 1 or 2 (default 2)")
+    p.add_argument("--n", type=int, default=10, help="number of (elastic) modes (default 10)")
+    p.add_argument("-o", "--output", metavar="OUT.xdmf",
+                   help="mode shapes for ParaView (default: <mesh>-modes.xdmf beside the mesh)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(run=run)
+
+
+def validate(args) -> dict:
+    """Every check that needs no mesh: done identically on all ranks before any collective."""
+    if args.degree not in (1, 2):
+        raise InputError(f"--degree {args.degree}: must be 1 or 2")
+    if args.n < 1:
+        raise InputError(f"--n {args.n}: must be at least 1")
+    if not args.mesh.endswith(".msh"):
+        raise InputError(f"mesh '{args.mesh}': expected a gmsh .msh file (write one with `nomo mesh NAME -o FILE.msh`)")
+    if not os.path.isfile(args.mesh):
+        raise InputError(f"mesh '{args.mesh}' does not exist (write one with `nomo mesh NAME -o {args.mesh}`)")
+    out = args.output or os.path.splitext(args.mesh)[0] + "-modes.xdmf"
+    if not out.endswith(".xdmf"):
+        raise InputError(f"-o {out}: mode shapes are written as XDMF; give a name ending in .xdmf")
+    return {"materials": parse_materials(args.material), "output": out}
+
+
+def run(args) -> int:
+    comm = MPI.COMM_WORLD
+    con = Console(comm, quiet=args.quiet or args.json)
+    checked = validate(args)
+    from reduction.modal_analysis import modal_analysis
+    from reference.body_mesh import read_msh
+    from reference.dolfinx_compat import write_xdmf
+    from scenes.outputs import staged_files
+
+    con.progress(f"reading {args.mesh} on {comm.size} rank(s)")
+    body = read_msh(args.mesh, comm, required_surfaces=args.fix)
+    con.progress(f"assembling and solving for {args.n} modes (degree {args.degree}, "
+                 f"{'fixed at ' + ', '.join(args.fix) if args.fix else 'free-free'})")
+    ma = modal_analysis(body, n=args.n, degree=args.degree, materials=checked["materials"],
+                        fix=args.fix, progress=con.progress)
+    out = checked["output"]
+    stem = os.path.splitext(out)[0]
+    con.progress(f"writing mode shapes to {out}")
+    with staged_files([stem + ".h5", out], comm) as (_, tmp_xdmf):
+        funcs = ma.mode_functions()
+        write_xdmf(tmp_xdmf, body.mesh, [(float(i + 1), [u]) for i, u in enumerate(funcs)], [])
+    freqs = ma.frequencies_hz
+    summary = {
+        "mesh": args.mesh,
+        "cell_type": body.report.cell_type if body.report else None,
+        "degree": args.degree,
+        "fixed": list(args.fix),
+        "frequencies_hz": [float(f) for f in freqs],
+        "n_dofs": ma.body.n_dofs,
+        "ranks": comm.size,
+        "max_residual": float(ma.result.residuals.max()),
+        "timings_s": ma.timings,
+        "modes_file": out,
+        "wall_s": con.elapsed(),
+    }
+    if not args.fix:
+        summary["rigid_modes"] = ma.rigid_modes
+    if args.json:
+        con.json(summary)
+    else:
+        con.out(f"{args.mesh}: {ma.body.n_dofs} DOFs, degree {args.degree}, "
+                + (f"fixed at {', '.join(args.fix)}" if args.fix else f"free-free ({ma.rigid_modes} rigid-body modes deflated)"))
+        con.out(" mode   frequency [Hz]")
+        for i, f in enumerate(freqs):
+            con.out(f" {i + 1:4d}   {f:14.6g}")
+        con.out(f"mode shapes: {out} (open in ParaView; 'time' = mode number)")
+        con.out(f"wall time {con.elapsed():.2f} s on {comm.size} rank(s)")
+    return 0

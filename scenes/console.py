@@ -1,0 +1,45 @@
+"""Rank-0 output: progress lines on stderr, results (tables, JSON) on stdout."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from mpi4py import MPI
+
+
+class Console:
+    def __init__(self, comm=MPI.COMM_WORLD, quiet: bool = False):
+        self.comm = comm
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+
+    @property
+    def root(self) -> bool:
+        return self.comm.rank == 0
+
+    def progress(self, msg: str) -> None:
+        """A progress line with elapsed time (stderr, rank 0, unless quiet)."""
+        if self.root and not self.quiet:
+            print(f"[{time.perf_counter() - self.t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    def out(self, text: str = "") -> None:
+        if self.root:
+            print(text, flush=True)
+
+    def json(self, obj) -> None:
+        if self.root:
+            print(json.dumps(obj, indent=2, default=_default), flush=True)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+
+def _default(obj):
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

@@ -49,7 +49,7 @@ def run(args) -> int:
         raise InputError("give the output file: -o FILE.msh")
     if not args.output.endswith(".msh"):
         raise InputError(f"-o {args.output}: the mesh is written in gmsh format; give a name ending in .msh")
-    params = registry.parse_sets(args.set)
+    params = registry.validate(args.name, registry.parse_sets(args.set))
     options = mesh_options(args.name, args)
     con.progress(f"meshing {args.name} ({'hexahedra' if options.hex else 'tetrahedra'}, order {options.order})")
     report = registry.write_mesh(args.name, options, params, args.output)

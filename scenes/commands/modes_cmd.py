@@ -54,7 +54,11 @@ def run(args) -> int:
     from scenes.outputs import staged_files
 
     con.progress(f"reading {args.mesh} on {comm.size} rank(s)")
-    body = read_msh(args.mesh, comm, required_surfaces=args.fix)
+    body = read_msh(args.mesh, comm)
+    for name in args.fix:
+        if name not in body.surfaces:
+            raise InputError(f"--fix {name}: mesh '{args.mesh}' has no surface '{name}' "
+                             f"(surfaces: {', '.join(sorted(body.surfaces)) or 'none'})")
     con.progress(f"assembling and solving for {args.n} modes (degree {args.degree}, "
                  f"{'fixed at ' + ', '.join(args.fix) if args.fix else 'free-free'})")
     ma = modal_analysis(body, n=args.n, degree=args.degree, materials=checked["materials"],

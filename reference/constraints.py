@@ -1,0 +1,168 @@
+"""Supports on interfaces, and the constrained linear system they make.
+
+Two kinds of support, chosen per support by the user:
+
+* ``dirichlet``: the displacement components (ux, uy, uz; default all) of
+  every node on the patch are fixed. A clamp that also makes the patch rigid.
+* ``interface`` (default): linear constraints on the patch's rigid-body fit
+  Bᵀu — chosen components of (ux, uy, uz, rx, ry, rz) at the interface's
+  reference point are zero ("x at point 1; x, y, z at point 7"). The patch
+  itself stays free to deform, as a bushing or a spherical joint holds it.
+
+Interface constraints Cᵀu = 0 (C: the chosen columns of B) are enforced
+exactly, with a symmetric positive definite factorisation: K_γ = K + γ C Cᵀ
+is positive definite whenever the supports hold the body statically
+determinate or more, and the multipliers λ of the k constraints come from
+the small Schur complement S = Cᵀ K_γ⁻¹ C:
+
+    u = K_γ⁻¹ (f − C λ),   S λ = Cᵀ K_γ⁻¹ f   =>   Cᵀu = 0 to round-off.
+
+λ are the support reactions (forces N, moments N·m). Whether the supports
+leave a mechanism is decided before any assembly, from the reference points
+alone: the rigid motions (t, θ) give Bᵀu = (t + θ × p, θ) at an interface
+with reference point p, so the stacked constrained rows must have rank 6.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from petsc4py import PETSc
+
+from meshes.errors import InputError
+from reference.interfaces import COMPONENTS, skew
+from reference.linear_solver import DirectSolver
+
+
+@dataclass(frozen=True)
+class Support:
+    """A support of interface ``interface``: components fixed, and how."""
+
+    interface: str
+    components: tuple[str, ...] = COMPONENTS
+    kind: str = "interface"  # or "dirichlet"
+
+    def __post_init__(self):
+        if self.kind not in ("interface", "dirichlet"):
+            raise InputError(f"support of '{self.interface}': kind = '{self.kind}' must be 'interface' "
+                             "(constraints on the patch's rigid fit Bᵀu) or 'dirichlet' (the whole patch)")
+        allowed = COMPONENTS if self.kind == "interface" else COMPONENTS[:3]
+        bad = [c for c in self.components if c not in allowed]
+        if bad or not self.components:
+            raise InputError(f"support of '{self.interface}': components {list(self.components)} — each must be one "
+                             f"of {', '.join(allowed)}" + (" (a Dirichlet support fixes displacements only)"
+                                                             if self.kind == "dirichlet" else ""))
+
+    @property
+    def indices(self) -> list[int]:
+        return [COMPONENTS.index(c) for c in self.components]
+
+
+def rigid_rows(point, components) -> np.ndarray:
+    """Rows of the map (t, θ) -> Bᵀu for the given components at reference point ``point``."""
+    G = np.zeros((6, 6))
+    G[:3, :3] = np.eye(3)
+    G[:3, 3:] = -skew(point)  # θ × p = −p × θ
+    G[3:, 3:] = np.eye(3)
+    return G[[COMPONENTS.index(c) if isinstance(c, str) else c for c in components]]
+
+
+def check_no_mechanism(supports, points: dict[str, np.ndarray], source: str = "case") -> None:
+    """Raise InputError naming the free rigid motion if the supports do not hold the body.
+
+    points: interface name -> reference point (m). A Dirichlet support fixing all three
+    displacements of a patch holds the body by itself.
+    """
+    rows = []
+    for s in supports:
+        if s.kind == "dirichlet":
+            if len(s.components) == 3:
+                return
+            # A component-wise Dirichlet patch holds at least those translations and the
+            # rotations they imply; treat it conservatively as its fit's translations.
+            rows.append(rigid_rows(points[s.interface], s.components))
+        else:
+            rows.append(rigid_rows(points[s.interface], s.components))
+    G = np.vstack(rows) if rows else np.zeros((0, 6))
+    s_vals = np.linalg.svd(G, compute_uv=False) if G.size else np.zeros(0)
+    scale = max(1.0, max((np.linalg.norm(p) for p in points.values()), default=1.0))
+    rank = int(np.sum(s_vals > 1e-9 * scale))
+    if rank < 6:
+        _, _, vt = np.linalg.svd(G if G.size else np.zeros((1, 6)))
+        free = vt[-1]
+        t, th = free[:3], free[3:]
+        what = (f"a rotation about axis {np.round(th / np.linalg.norm(th), 3).tolist()}"
+                if np.linalg.norm(th) > 1e-6 else f"a translation along {np.round(t / np.linalg.norm(t), 3).tolist()}")
+        raise InputError(
+            f"{source}: the supports leave a mechanism ({6 - rank} free rigid-body motion(s), e.g. {what}); "
+            "fix more components (e.g. add 'rz' at one interface) so the body is held statically determinate"
+        )
+
+
+class ConstrainedSystem:
+    """Solve K u = f subject to Cᵀu = 0 (interface supports), K already holding Dirichlet rows."""
+
+    def __init__(self, K: PETSc.Mat, constraint_vecs: list[PETSc.Vec], prefix: str = "nomo_static_",
+                 options: dict | None = None):
+        self.C = list(constraint_vecs)
+        k = len(self.C)
+        self.K = K
+        if k:
+            Cm = _columns_to_mat(self.C)
+            CCt = Cm.matTransposeMult(Cm)
+            # γ puts γ C Cᵀ on the scale of K's diagonal: exactness does not depend on it (Schur step).
+            diag_k = K.getDiagonal().max()[1]
+            diag_c = CCt.getDiagonal().max()[1]
+            self.gamma = float(diag_k / diag_c) if diag_c > 0 else 1.0
+            self.A = K.duplicate(copy=True)
+            self.A.axpy(self.gamma, CCt, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            self.A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+            CCt.destroy()
+            Cm.destroy()
+        else:
+            self.gamma = 0.0
+            self.A = K
+        self.solver = DirectSolver(self.A, prefix=prefix, options=options)
+        self.Z = [self.solver.solve(c) for c in self.C]          # K_γ⁻¹ C
+        S = np.array([[ci.dot(zj) for zj in self.Z] for ci in self.C]) if k else np.zeros((0, 0))
+        self.S = S
+
+    @property
+    def n_constraints(self) -> int:
+        return len(self.C)
+
+    def solve(self, f: PETSc.Vec) -> tuple[PETSc.Vec, np.ndarray]:
+        """(u, λ): displacement and constraint reactions for load f."""
+        u = self.solver.solve(f)
+        if not self.C:
+            return u, np.zeros(0)
+        rhs = np.array([c.dot(u) for c in self.C])
+        lam = np.linalg.solve(self.S, rhs)
+        for lj, zj in zip(lam, self.Z):
+            u.axpy(-lj, zj)
+        return u, lam
+
+    def destroy(self):
+        self.solver.destroy()
+
+
+def _columns_to_mat(vecs: list[PETSc.Vec]) -> PETSc.Mat:
+    """Sparse N×k matrix whose columns are the (patch-supported, mostly zero) vectors."""
+    v0 = vecs[0]
+    n_local, n_global = v0.getLocalSize(), v0.getSize()
+    k = len(vecs)
+    comm = v0.getComm()
+    arrays = [v.getArray(readonly=True) for v in vecs]
+    nz = np.zeros(n_local, dtype=np.int32)
+    for a in arrays:
+        nz += (a != 0.0).astype(np.int32)
+    M = PETSc.Mat().createAIJ([[n_local, n_global], [PETSc.DECIDE, k]], comm=comm)
+    M.setPreallocationNNZ((np.maximum(nz, 1), np.maximum(nz, 1)))
+    M.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+    r0, _ = v0.getOwnershipRange()
+    for j, a in enumerate(arrays):
+        rows = np.nonzero(a)[0].astype(PETSc.IntType)
+        if rows.size:
+            M.setValues(rows + r0, [j], a[rows].reshape(-1, 1))
+    M.assemble()
+    return M

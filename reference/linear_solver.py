@@ -1,0 +1,74 @@
+"""A direct solver for symmetric positive definite systems: PETSc KSP
+'preonly' + Cholesky (MUMPS), options under a prefix, one factorisation for
+many right-hand sides.
+"""
+from __future__ import annotations
+
+from petsc4py import PETSc
+
+from meshes.errors import NumericalError
+
+DEFAULT_OPTIONS = {
+    "ksp_type": "preonly",
+    "pc_type": "cholesky",
+    "pc_factor_mat_solver_type": "mumps",
+    "mat_mumps_icntl_7": 3,   # SCOTCH ordering (notes/performance.md)
+    "mat_mumps_icntl_24": 1,  # detect null pivots: a singular K is reported, not solved silently
+}
+
+
+class DirectSolver:
+    """Factorises A once; ``solve(b)`` for each right-hand side.
+
+    The factorisation is reported as failed (a mechanism, an unsupported
+    body) with NumericalError instead of returning garbage.
+    """
+
+    def __init__(self, A: PETSc.Mat, prefix: str = "nomo_solve_", options: dict | None = None, spd: bool = True):
+        self.A = A
+        self.prefix = prefix
+        self.ksp = PETSc.KSP().create(A.getComm())
+        self.ksp.setOptionsPrefix(prefix)
+        opts = PETSc.Options()
+        merged = {**DEFAULT_OPTIONS, **({} if spd else {"pc_type": "lu"}), **(options or {})}
+        self._set = []
+        for k, v in merged.items():
+            if not opts.hasName(prefix + k):
+                opts.setValue(prefix + k, v)
+                self._set.append(prefix + k)
+        self.ksp.setOperators(A)
+        self.ksp.setFromOptions()
+        self.n_factorisations = 0
+        try:
+            self.ksp.setUp()
+        except PETSc.Error as exc:
+            raise NumericalError(f"factorisation of the system matrix failed ({exc}): is the body supported?") from None
+        finally:
+            for name in self._set:
+                opts.delValue(name)
+        self.n_factorisations = 1
+        self._check_null_pivots()
+
+    def _check_null_pivots(self):
+        pc = self.ksp.getPC()
+        try:
+            F = pc.getFactorMatrix()
+            infog28 = F.getMumpsInfog(28)  # number of null pivots found
+        except (PETSc.Error, AttributeError):
+            return
+        if infog28 > 0:
+            raise NumericalError(
+                f"the system matrix is singular: MUMPS found {infog28} null pivot(s) — the supports leave a "
+                "mechanism (the body can move rigidly)"
+            )
+
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec | None = None) -> PETSc.Vec:
+        x = x or self.A.createVecRight()
+        self.ksp.solve(b, x)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise NumericalError(f"linear solve failed (KSP reason {reason})")
+        return x
+
+    def destroy(self):
+        self.ksp.destroy()

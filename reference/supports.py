@@ -30,3 +30,18 @@ def clamp_patches(V, body: BodyMesh, names) -> list:
             raise InputError(f"{body.source}: surface '{name}' has no DOFs to fix (is it empty?)")
         bcs.append(dolfinx.fem.dirichletbc(np.zeros(3, dtype=dfx.SCALAR), dofs, V))
     return bcs
+
+
+def clamp_components(V, body: BodyMesh, surface: str, components=("ux", "uy", "uz")) -> list:
+    """u_i = 0 for the given displacement components on every node of a surface."""
+    fdim = body.mesh.topology.dim - 1
+    facets = body.facets(surface)
+    if tuple(components) == ("ux", "uy", "uz"):
+        return clamp_patches(V, body, [surface])
+    bcs = []
+    for comp in components:
+        i = ("ux", "uy", "uz").index(comp)
+        Vi = V.sub(i)
+        dofs = dolfinx.fem.locate_dofs_topological(Vi, fdim, facets)
+        bcs.append(dolfinx.fem.dirichletbc(dfx.SCALAR(0.0), dofs, Vi))
+    return bcs

@@ -1,0 +1,19 @@
+"""Nodal analyses, one module each; every ``run(model, progress) -> AnalysisResult``.
+
+REGISTRY maps the case file's ``[analysis] type`` to the module's run function.
+"""
+from __future__ import annotations
+
+import importlib
+
+_MODULES = {
+    "linear_static": "reference.analyses.linear_static",
+    "prestressed": "reference.analyses.prestressed",
+    "buckling": "reference.analyses.buckling",
+    "nonlinear_static": "reference.analyses.nonlinear_static",
+    "transient": "reference.analyses.transient",
+}
+
+
+def runner(analysis: str):
+    return importlib.import_module(_MODULES[analysis]).run

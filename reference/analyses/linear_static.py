@@ -1,0 +1,26 @@
+"""Model A: linear static K u = f, supports as Dirichlet patches or exact Bᵀu constraints."""
+from __future__ import annotations
+
+import numpy as np
+
+from reference.model import ReferenceModel
+from reference.results import AnalysisResult
+
+
+def solve(model: ReferenceModel, f=None, K=None):
+    """(u, reactions λ) for load f (default: the case's loads at t = 0)."""
+    f = model.load_vector(0.0) if f is None else f
+    system = model.constrained_system(K)
+    try:
+        return system.solve(f)
+    finally:
+        system.destroy()
+
+
+def run(model: ReferenceModel, progress=None) -> AnalysisResult:
+    if progress:
+        progress(f"linear static: {model.n_dofs} DOFs, {len(model.constraint_vecs)} interface constraints")
+    u, lam = solve(model)
+    hist = {name: iface.motion(u)[None, :] for name, iface in model.interfaces.items()}
+    return AnalysisResult("linear_static", np.array([1.0]), "load_factor", hist,
+                          summary={"constraint_reactions": lam.tolist()})

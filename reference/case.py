@@ -1,0 +1,206 @@
+"""Case files (TOML): what a nodal reference solution is computed for.
+
+A case names the mesh (a file, or a builder with parameters), materials per
+physical volume, interfaces, supports, loads (with time functions) and the
+analysis with its options. Parsing checks every key and value and names the
+offending one and the fix; what needs the mesh (surface names, reference
+points) is checked by :func:`reference.model.build_model` before assembly.
+See docs/case-files.md.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+from meshes.errors import InputError
+from reference.constraints import Support
+from reference.interfaces import COMPONENTS
+from reference.materials import material
+from reference.time_functions import TimeFunction
+
+ANALYSES = ("linear_static", "prestressed", "buckling", "nonlinear_static", "transient")
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    file: str | None = None
+    builder: str | None = None
+    params: dict = field(default_factory=dict)
+    size: float | None = None
+    order: int = 2
+    hex: bool | None = None
+    layers: int | None = None
+    refine: float | None = None
+
+
+@dataclass(frozen=True)
+class InterfaceSpec:
+    name: str
+    surface: str
+    point: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class LoadSpec:
+    """An interface load: force (N) and moment (N·m) at the reference point, times a time function."""
+
+    interface: str
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    follower: bool = False
+    time: TimeFunction = field(default_factory=TimeFunction.constant)
+
+    @property
+    def vector6(self) -> tuple[float, ...]:
+        return tuple(self.force) + tuple(self.moment)
+
+
+@dataclass(frozen=True)
+class Case:
+    source: str
+    mesh: MeshSpec
+    degree: int
+    materials: dict
+    interfaces: dict[str, InterfaceSpec]
+    supports: tuple[Support, ...]
+    loads: tuple[LoadSpec, ...]
+    analysis: str
+    options: dict
+    raw: dict = field(repr=False, default_factory=dict)
+
+
+def _where(src, key):
+    return f"{src}: {key}"
+
+
+def _vec3(src, key, value) -> tuple[float, float, float]:
+    if not (isinstance(value, (list, tuple)) and len(value) == 3):
+        raise InputError(f"{_where(src, key)} = {value!r}: give three numbers, e.g. [0.0, 0.0, -1000.0]")
+    out = []
+    for v in value:
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise InputError(f"{_where(src, key)} = {value!r}: {v!r} is not a finite number")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _known(src, table: dict, keys, where: str):
+    for k in table:
+        if k not in keys:
+            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
+
+
+def load_case(path: str, overrides: dict | None = None) -> Case:
+    """Read and validate a case file. ``overrides``: {dotted.key: value} (e.g. from --set)."""
+    if not os.path.isfile(path):
+        raise InputError(f"case file '{path}' does not exist")
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    for key, value in (overrides or {}).items():
+        _set_dotted(raw, key, value)
+    return parse_case(raw, source=path)
+
+
+def _set_dotted(raw: dict, key: str, value) -> None:
+    parts = key.split(".")
+    d = raw
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+        if not isinstance(d, dict):
+            raise InputError(f"--set {key}: '{p}' is not a table")
+    d[parts[-1]] = value
+
+
+def parse_case(raw: dict, source: str = "case") -> Case:
+    src = source
+    _known(src, raw, ("title", "mesh", "materials", "element", "interfaces", "supports", "loads", "analysis"),
+           "the top level")
+    m = raw.get("mesh")
+    if not isinstance(m, dict):
+        raise InputError(f"{src}: missing [mesh] table (give file = \"body.msh\" or builder = \"bar\")")
+    _known(src, m, ("file", "builder", "params", "size", "order", "hex", "layers", "refine"), "[mesh]")
+    if ("file" in m) == ("builder" in m):
+        raise InputError(f"{src}: [mesh] needs exactly one of file = \"...msh\" or builder = \"NAME\"")
+    mesh_file = m.get("file")
+    if mesh_file is not None:
+        mesh_file = os.path.join(os.path.dirname(os.path.abspath(src)), mesh_file) if not os.path.isabs(mesh_file) else mesh_file
+        if not os.path.isfile(mesh_file):
+            raise InputError(f"{src}: [mesh] file = '{m['file']}' does not exist (resolved: {mesh_file})")
+    params = m.get("params", {})
+    if not isinstance(params, dict):
+        raise InputError(f"{src}: [mesh.params] must be a table of builder dimensions")
+    mesh = MeshSpec(file=mesh_file, builder=m.get("builder"), params=dict(params), size=m.get("size"),
+                    order=m.get("order", 2), hex=m.get("hex"), layers=m.get("layers"), refine=m.get("refine"))
+    if mesh.builder is not None:
+        from meshes import registry
+
+        if mesh.builder not in registry.BUILDERS:
+            raise InputError(f"{src}: [mesh] builder = '{mesh.builder}' is unknown (builders: {', '.join(registry.BUILDERS)})")
+        registry.validate(mesh.builder, mesh.params)
+
+    element = raw.get("element", {})
+    _known(src, element, ("degree",), "[element]")
+    degree = element.get("degree", 2)
+    if degree not in (1, 2):
+        raise InputError(f"{src}: [element] degree = {degree!r} must be 1 or 2")
+
+    mats = raw.get("materials", {})
+    if not isinstance(mats, dict):
+        raise InputError(f"{src}: [materials] must map volume names to materials, e.g. steel = \"E=210e9,nu=0.3,rho=7850\"")
+    materials = {}
+    for vol, spec in mats.items():
+        try:
+            materials[vol] = material(spec if isinstance(spec, str) else ",".join(f"{k}={v}" for k, v in spec.items()))
+        except InputError as exc:
+            raise InputError(f"{src}: [materials] {vol}: {exc}") from None
+
+    interfaces = {}
+    for name, spec in (raw.get("interfaces") or {}).items():
+        if not isinstance(spec, dict):
+            raise InputError(f"{src}: [interfaces.{name}] must be a table with surface = \"...\"")
+        _known(src, spec, ("surface", "point"), f"[interfaces.{name}]")
+        point = _vec3(src, f"interfaces.{name}.point", spec["point"]) if "point" in spec else None
+        interfaces[name] = InterfaceSpec(name, spec.get("surface", name), point)
+
+    supports = []
+    for i, s in enumerate(raw.get("supports") or []):
+        where = f"supports[{i}]"
+        _known(src, s, ("interface", "components", "kind"), where)
+        name = s.get("interface")
+        if name not in interfaces:
+            raise InputError(f"{src}: {where} interface = {name!r} is not defined (interfaces: {', '.join(interfaces) or 'none'}); "
+                             "add it under [interfaces]")
+        comps = s.get("components", list(COMPONENTS) if s.get("kind", "interface") == "interface" else ["ux", "uy", "uz"])
+        try:
+            supports.append(Support(name, tuple(comps), s.get("kind", "interface")))
+        except InputError as exc:
+            raise InputError(f"{src}: {where}: {exc}") from None
+
+    loads = []
+    for i, ld in enumerate(raw.get("loads") or []):
+        where = f"loads[{i}]"
+        _known(src, ld, ("interface", "force", "moment", "follower", "time"), where)
+        name = ld.get("interface")
+        if name not in interfaces:
+            raise InputError(f"{src}: {where} interface = {name!r} is not defined (interfaces: {', '.join(interfaces) or 'none'}); "
+                             "a load must act on an interface")
+        try:
+            tf = TimeFunction.parse(ld.get("time", "1"))
+        except InputError as exc:
+            raise InputError(f"{src}: {where} time: {exc}") from None
+        loads.append(LoadSpec(name, _vec3(src, f"{where}.force", ld.get("force", [0, 0, 0])),
+                              _vec3(src, f"{where}.moment", ld.get("moment", [0, 0, 0])),
+                              bool(ld.get("follower", False)), tf))
+
+    an = raw.get("analysis")
+    if not isinstance(an, dict) or "type" not in an:
+        raise InputError(f"{src}: missing [analysis] with type = one of {', '.join(ANALYSES)}")
+    if an["type"] not in ANALYSES:
+        raise InputError(f"{src}: [analysis] type = '{an['type']}' is unknown (types: {', '.join(ANALYSES)})")
+    options = {k: v for k, v in an.items() if k != "type"}
+    return Case(src, mesh, degree, materials, interfaces, tuple(supports), tuple(loads), an["type"], options, raw)

@@ -1,0 +1,124 @@
+"""A case made concrete: the body mesh in DOLFINx, materials, interfaces,
+supports and load vectors — what every nodal analysis starts from.
+
+Every check that can fail on bad input happens here before any matrix is
+assembled: surfaces exist, volumes have materials, reference points are
+finite, the supports hold the body.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from meshes.errors import InputError
+from reference import dolfinx_compat as dfx
+from reference.body_mesh import BodyMesh, from_gmsh_model, read_msh
+from reference.case import Case
+from reference.constraints import ConstrainedSystem, check_no_mechanism
+from reference.elasticity import ElasticBody, assemble_mass, assemble_stiffness, assign_materials, elastic_body
+from reference.interfaces import Interface, interface
+from reference.supports import clamp_components
+
+
+def load_body_mesh(case: Case, comm=MPI.COMM_WORLD) -> BodyMesh:
+    spec = case.mesh
+    if spec.file:
+        return read_msh(spec.file, comm)
+    from meshes import registry
+
+    opts = registry.default_options(spec.builder)
+    changes = {k: getattr(spec, k) for k in ("size", "hex", "layers", "refine") if getattr(spec, k) is not None}
+    changes["order"] = spec.order
+    try:
+        opts = opts.with_(**changes)
+    except InputError as exc:
+        raise InputError(f"{case.source}: [mesh]: {exc}") from None
+    interfaces = registry.spec(spec.builder).interfaces
+    return from_gmsh_model(comm, lambda gmsh: registry.build(spec.builder, opts, spec.params),
+                           source=f"{case.source} [mesh {spec.builder}]", required_surfaces=interfaces)
+
+
+@dataclass
+class ReferenceModel:
+    case: Case
+    body: BodyMesh
+    eb: ElasticBody
+    interfaces: dict[str, Interface]
+    dirichlet: list = field(default_factory=list)
+    constraint_vecs: list = field(default_factory=list)
+    _K: PETSc.Mat | None = None
+    _M: PETSc.Mat | None = None
+
+    @property
+    def comm(self):
+        return self.body.comm
+
+    @property
+    def n_dofs(self) -> int:
+        return self.eb.n_dofs
+
+    @property
+    def K(self) -> PETSc.Mat:
+        if self._K is None:
+            self._K = assemble_stiffness(self.eb, self.dirichlet)
+        return self._K
+
+    @property
+    def M(self) -> PETSc.Mat:
+        if self._M is None:
+            self._M = assemble_mass(self.eb, self.dirichlet)
+        return self._M
+
+    def constrained_system(self, K: PETSc.Mat | None = None, prefix: str = "nomo_static_") -> ConstrainedSystem:
+        return ConstrainedSystem(self.K if K is None else K, self.constraint_vecs, prefix=prefix)
+
+    def load_vector(self, t: float = 0.0, scale: float = 1.0) -> PETSc.Vec:
+        """Σ_j time_j(t) · B_j · load_j (dead loads at the reference configuration), Dirichlet DOFs zeroed."""
+        vec = dfx.new_petsc_vec(self.eb.V)
+        for ld in self.case.loads:
+            a = scale * ld.time(t)
+            if a != 0.0:
+                vec.axpy(a, self.interfaces[ld.interface].load_vector(ld.vector6))
+        self.zero_dirichlet(vec)
+        return vec
+
+    def zero_dirichlet(self, vec: PETSc.Vec) -> None:
+        if self.dirichlet:
+            dfx.set_bc(vec, self.dirichlet)
+
+    def interface_motions(self, u: PETSc.Vec) -> dict[str, dict[str, list[float]]]:
+        out = {}
+        for name, iface in self.interfaces.items():
+            m = iface.motion(u)
+            out[name] = {"u": m[:3].tolist(), "rot": m[3:].tolist()}
+        return out
+
+
+def build_model(case: Case, comm=MPI.COMM_WORLD) -> ReferenceModel:
+    body = load_body_mesh(case, comm)
+    for name, spec in case.interfaces.items():
+        if spec.surface not in body.surfaces:
+            raise InputError(f"{case.source}: interface '{name}' names surface '{spec.surface}', which the mesh does "
+                             f"not have (surfaces: {', '.join(sorted(body.surfaces))})")
+    try:
+        assign_materials(body, case.materials or None)
+    except InputError as exc:
+        raise InputError(f"{case.source}: {exc}") from None
+    eb = elastic_body(body, degree=case.degree, materials=case.materials or None)
+    interfaces = {name: interface(eb, name, spec.surface, spec.point) for name, spec in case.interfaces.items()}
+    if not case.supports and case.analysis != "transient":
+        raise InputError(f"{case.source}: no [[supports]]: a static analysis needs the body held "
+                         "(e.g. [[supports]] interface = \"root\")")
+    if case.supports:
+        check_no_mechanism(case.supports, {n: i.point for n, i in interfaces.items()}, source=case.source)
+    dirichlet, constraint_vecs = [], []
+    for s in case.supports:
+        iface = interfaces[s.interface]
+        if s.kind == "dirichlet":
+            dirichlet.extend(clamp_components(eb.V, body, iface.surface, s.components))
+        else:
+            constraint_vecs.extend(iface.columns[i] for i in s.indices)
+    return ReferenceModel(case, body, eb, interfaces, dirichlet, constraint_vecs)

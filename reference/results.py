@@ -1,0 +1,77 @@
+"""The result of a nodal analysis and its HDF5 file.
+
+File layout (schema ``nomo-reference/1``):
+
+    /                      attrs: schema, analysis, n_dofs, ranks, wall_s, units, case (TOML text), versions (JSON)
+    /interfaces/<name>/u   (n_steps, 3) translation of the reference point, m
+    /interfaces/<name>/rot (n_steps, 3) rotation (small-angle vector of the patch fit), rad
+    /steps/time or /steps/load_factor   (n_steps,) what the steps are
+    /extra/<key>           analysis-specific arrays (buckling factors, Newton iterations, energy ...)
+
+Only rank 0 writes; interface histories are global numbers.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SCHEMA = "nomo-reference/1"
+
+
+@dataclass
+class AnalysisResult:
+    analysis: str
+    steps: np.ndarray                                   # times (s) or load factors
+    step_kind: str                                      # "time" | "load_factor" | "static"
+    histories: dict[str, np.ndarray]                    # interface -> (n_steps, 6)
+    summary: dict = field(default_factory=dict)         # analysis-specific JSON numbers
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def final_interfaces(self) -> dict:
+        return {name: {"u": h[-1, :3].tolist(), "rot": h[-1, 3:].tolist()} for name, h in self.histories.items()}
+
+
+def write_results(path: str, result: AnalysisResult, meta: dict) -> None:
+    import h5py
+
+    with h5py.File(path, "w") as f:
+        f.attrs["schema"] = SCHEMA
+        f.attrs["analysis"] = result.analysis
+        f.attrs["units"] = "SI: m, rad, N, N*m, s"
+        for k, v in meta.items():
+            f.attrs[k] = v if isinstance(v, (int, float, str)) else json.dumps(v)
+        f.attrs["summary"] = json.dumps(result.summary, default=_json_default)
+        g = f.create_group("interfaces")
+        for name, h in result.histories.items():
+            gi = g.create_group(name)
+            gi.create_dataset("u", data=np.asarray(h)[:, :3])
+            gi.create_dataset("rot", data=np.asarray(h)[:, 3:])
+        s = f.create_group("steps")
+        s.create_dataset(result.step_kind, data=np.asarray(result.steps, dtype=float))
+        e = f.create_group("extra")
+        for k, v in result.extra.items():
+            e.create_dataset(k, data=np.asarray(v))
+
+
+def read_results(path: str) -> dict:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("schema") != SCHEMA:
+            raise ValueError(f"{path}: schema {f.attrs.get('schema')!r}, expected {SCHEMA}")
+        out = {"analysis": f.attrs["analysis"], "summary": json.loads(f.attrs["summary"]), "interfaces": {}}
+        for name, g in f["interfaces"].items():
+            out["interfaces"][name] = {"u": g["u"][()], "rot": g["rot"][()]}
+        out["steps"] = {k: v[()] for k, v in f["steps"].items()}
+        out["extra"] = {k: v[()] for k, v in f["extra"].items()}
+    return out
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(type(o).__name__)

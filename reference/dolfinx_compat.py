@@ -70,6 +70,13 @@ def cell_dofs(V) -> np.ndarray:
     return np.asarray(lst)
 
 
+def space_degree(V) -> int:
+    """Polynomial degree of a (vector) Lagrange space's element."""
+    e = V.ufl_element()
+    deg = getattr(e, "degree", None)  # 0.5 (ufl element): a method; 0.9 (basix.ufl): a property
+    return int(deg() if callable(deg) else deg)
+
+
 def geometry_degree(mesh) -> int:
     """Polynomial degree of the coordinate element (1 or 2)."""
     cmap = mesh.geometry.cmap

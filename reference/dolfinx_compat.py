@@ -154,7 +154,13 @@ def petsc_vec(u) -> PETSc.Vec:
 
 def new_petsc_vec(V) -> PETSc.Vec:
     """A fresh PETSc Vec with V's parallel layout (owned + ghosts), zeroed."""
-    return petsc_vec(dolfinx.fem.Function(V)).copy()
+    # The Function's Vec wraps the Function's memory without owning it: keep the
+    # Function alive until the copy is made (a temporary is freed first and the
+    # copy then reads freed memory: NaNs seen on 0.5.2).
+    u = dolfinx.fem.Function(V)
+    vec = petsc_vec(u).copy()
+    del u
+    return vec
 
 
 # ---------------------------------------------------------------- geometry

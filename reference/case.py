@@ -58,6 +58,24 @@ class LoadSpec:
 
 
 @dataclass(frozen=True)
+class PrescribedSpec:
+    """A prescribed rigid motion of an interface patch (transient analyses; reference/prescribed_motion.py).
+
+    The patch nodes follow X -> R(t)(X - center) + center + translation(t): R turns by angle(t) (rad)
+    about ``axis`` (unit vector) through ``center`` (m; None: the interface's reference point);
+    translation(t) has one time function per component (m). Both start at zero (t = 0 is the
+    reference configuration).
+    """
+
+    interface: str
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    angle: TimeFunction = field(default_factory=lambda: TimeFunction("0"))
+    center: tuple[float, float, float] | None = None
+    translation: tuple[TimeFunction, TimeFunction, TimeFunction] = field(
+        default_factory=lambda: (TimeFunction("0"),) * 3)
+
+
+@dataclass(frozen=True)
 class Case:
     source: str
     mesh: MeshSpec
@@ -69,6 +87,7 @@ class Case:
     analysis: str
     options: dict
     raw: dict = field(repr=False, default_factory=dict)
+    prescribed: tuple[PrescribedSpec, ...] = ()
 
 
 def _where(src, key):
@@ -118,7 +137,8 @@ def _set_dotted(raw: dict, key: str, value) -> None:
 
 def parse_case(raw: dict, source: str = "case") -> Case:
     src = source
-    _known(src, raw, ("title", "mesh", "materials", "element", "interfaces", "supports", "loads", "analysis"),
+    _known(src, raw, ("title", "mesh", "materials", "element", "interfaces", "supports", "loads", "analysis",
+                     "prescribed"),
            "the top level")
     m = raw.get("mesh")
     if not isinstance(m, dict):
@@ -203,4 +223,61 @@ def parse_case(raw: dict, source: str = "case") -> Case:
     if an["type"] not in ANALYSES:
         raise InputError(f"{src}: [analysis] type = '{an['type']}' is unknown (types: {', '.join(ANALYSES)})")
     options = {k: v for k, v in an.items() if k != "type"}
-    return Case(src, mesh, degree, materials, interfaces, tuple(supports), tuple(loads), an["type"], options, raw)
+    prescribed = _parse_prescribed(src, raw.get("prescribed") or [], interfaces, supports, an["type"])
+    return Case(src, mesh, degree, materials, interfaces, tuple(supports), tuple(loads), an["type"], options, raw,
+                prescribed)
+
+
+def _parse_prescribed(src, tables, interfaces, supports, analysis) -> tuple[PrescribedSpec, ...]:
+    """[[prescribed]] tables: interface, axis, angle, center, translation (see PrescribedSpec)."""
+    if not isinstance(tables, list):
+        raise InputError(f"{src}: prescribed must be an array of tables ([[prescribed]] interface = \"root\" ...)")
+    if tables and analysis != "transient":
+        raise InputError(f"{src}: [[prescribed]] motion needs [analysis] type = \"transient\" (type is "
+                         f"'{analysis}'); remove the [[prescribed]] tables or change the analysis")
+    out, seen = [], set()
+    supported = {s.interface for s in supports}
+    for i, p in enumerate(tables):
+        where = f"prescribed[{i}]"
+        if not isinstance(p, dict):
+            raise InputError(f"{src}: {where} must be a table with interface = \"...\"")
+        _known(src, p, ("interface", "axis", "angle", "center", "translation"), where)
+        name = p.get("interface")
+        if name not in interfaces:
+            raise InputError(f"{src}: {where} interface = {name!r} is not defined (interfaces: "
+                             f"{', '.join(interfaces) or 'none'}); add it under [interfaces]")
+        if name in supported:
+            raise InputError(f"{src}: {where} interface = '{name}' is also a support: a patch is either held "
+                             "([[supports]]) or driven ([[prescribed]]); remove one")
+        if name in seen:
+            raise InputError(f"{src}: {where} interface = '{name}' is prescribed twice; combine the motions in one table")
+        seen.add(name)
+        if "angle" not in p and "translation" not in p:
+            raise InputError(f"{src}: {where}: give angle = \"...\" (rad, a time function) with axis = [x, y, z], "
+                             "and/or translation = [\"...\", \"...\", \"...\"] (m)")
+        axis = _vec3(src, f"{where}.axis", p.get("axis", [0.0, 0.0, 1.0]))
+        norm = math.sqrt(sum(a * a for a in axis))
+        if not norm > 0.0:
+            raise InputError(f"{src}: {where}.axis = {list(axis)}: the rotation axis must be a nonzero vector, "
+                             "e.g. [0, 0, 1]")
+        axis = tuple(a / norm for a in axis)
+        try:
+            angle = TimeFunction.parse(p.get("angle", "0"))
+        except InputError as exc:
+            raise InputError(f"{src}: {where}.angle: {exc}") from None
+        center = _vec3(src, f"{where}.center", p["center"]) if "center" in p else None
+        tr = p.get("translation", [0, 0, 0])
+        if not (isinstance(tr, list) and len(tr) == 3):
+            raise InputError(f"{src}: {where}.translation = {tr!r}: give three time functions or numbers (m), "
+                             "e.g. [\"0\", \"0\", \"0.01*sin(2*pi*t)\"]")
+        try:
+            translation = tuple(TimeFunction.parse(c) for c in tr)
+        except InputError as exc:
+            raise InputError(f"{src}: {where}.translation: {exc}") from None
+        start = [angle(0.0)] + [c(0.0) for c in translation]
+        if any(v != 0.0 for v in start):
+            raise InputError(f"{src}: {where}: the motion must start at the reference configuration (angle(0) = "
+                             f"{start[0]!r}, translation(0) = {start[1:]!r}); shift the time functions so they "
+                             "are 0 at t = 0")
+        out.append(PrescribedSpec(name, axis, angle, center, translation))
+    return tuple(out)

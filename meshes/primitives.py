@@ -3,25 +3,28 @@
 Both are the box x in [0, width], y in [0, height], z in [0, length] (m),
 corner at the origin, with every face an interface patch:
 
-=========  ==========
-``end0``   z = 0
-``end1``   z = length
-``side_x0`` x = 0
-``side_x1`` x = width
-``side_y0`` y = 0
-``side_y1`` y = height
-=========  ==========
+===========  ============
+``end0``     z = 0
+``end1``     z = length
+``side_x0``  x = 0
+``side_x1``  x = width
+``side_y0``  y = 0
+``side_y1``  y = height
+===========  ============
 
-The bar and the plate differ only in their default dimensions and in how the
-default element size and the hexahedral layers are chosen:
+The bar and the plate differ in their default dimensions and in how the
+element size and the layers are chosen:
 
-* bar: default size min(width, height)/2; hexahedra have ceil(dim/size)
-  divisions in every direction, so ``size`` alone sets the resolution
-  (a refinement study halves it).
-* plate: default size min(width, length)/20 (in-plane); tetrahedra fill the
-  thickness as the size dictates, hexahedra have ``options.layers`` layers
-  through the thickness (``height``) and ceil(dim/size) divisions in plane.
+* bar: default size min(width, height)/2; free tetrahedra at that size, or
+  hexahedra with ceil(dim/size) divisions in every direction, so ``size``
+  alone sets the resolution (a refinement study halves it).
+* plate: default size min(width, length)/20 (in plane); the face y = 0 is
+  meshed in plane and extruded through the thickness (``height``) in
+  ``options.layers`` layers of hexahedra or of prisms split into tetrahedra;
+  ceil(dim/size) divisions in plane for hexahedra.
 
+The module holds two builders, so :data:`DEFAULTS` is keyed by builder name
+(the registry reads ``DEFAULTS["bar"]``); :data:`INTERFACES` is shared.
 ``options.refine`` is ignored: every face is an interface patch, so local
 refinement at the patches would only be a finer global size.
 """

@@ -172,7 +172,7 @@ def build(name: str, options: MeshOptions = MeshOptions(), params: dict | None =
 
 
 def write_mesh(name: str, options: MeshOptions, params: dict | None, path: str | os.PathLike) -> MeshReport:
-    """Build, check (the builder's INTERFACES required) and write ``path`` (.msh 4.1) atomically.
+    """Build, check (the builder's INTERFACES and material volume required) and write ``path`` (.msh 4.1) atomically.
 
     The mesh is written to a temporary file in the same folder and renamed
     over ``path`` only when everything succeeded: on any error no new file
@@ -188,11 +188,14 @@ def write_mesh(name: str, options: MeshOptions, params: dict | None, path: str |
     builder = spec(name)
     checked = validate(name, params)
     interfaces = builder.interfaces
+    defaults = builder.defaults
+    # A builder with a `material` dimension names its (single) physical volume after it.
+    volumes = [checked.get("material", defaults["material"])] if "material" in defaults else []
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.msh")
     try:
         with gmsh_session():
             builder.builder(options, **checked)
-            report = check_model(required_surfaces=interfaces)
+            report = check_model(required_volumes=volumes, required_surfaces=interfaces)
             gmsh.option.setNumber("Mesh.MshFileVersion", MSH_FORMAT)
             gmsh.option.setNumber("Mesh.SaveAll", 0)  # only the physical groups (checked: they hold every cell)
             gmsh.write(str(tmp))

@@ -29,7 +29,7 @@ export LC_ALL=C
 # Bump RECIPE_VERSION whenever the way the root is built changes: the stamp
 # is a hash of it, the release and the package list, and a root whose stamp
 # differs is rebuilt from nothing.
-RECIPE_VERSION="nomo-ci-root-1"
+RECIPE_VERSION="nomo-ci-root-2"
 PACKAGES=(python3-dolfinx python3-petsc4py python3-slepc4py python3-mpi4py
           python3-gmsh gmsh python3-h5py python3-scipy python3-matplotlib
           python3-pytest python3-setuptools libopenblas0-pthread mpi-default-bin)
@@ -38,7 +38,8 @@ MIRROR=${NOMO_CI_MIRROR:-http://deb.debian.org/debian}
 SELF="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)/$(basename "${BASH_SOURCE[0]}")"
 REPO="$(cd "$(dirname "$SELF")/.." && pwd -P)"
 
-log() { printf 'other-release: %s\n' "$*" >&2; }
+exec {LOGFD}>&2   # messages go here even while a step's output goes to a log
+log() { printf 'other-release: %s\n' "$*" >&"$LOGFD"; }
 die() { log "error: $*"; exit 125; }
 since() { awk -v a="$1" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.1fs", b - a }'; }
 T0=${NOMO_CI_T0:-$EPOCHREALTIME}
@@ -316,7 +317,8 @@ if [[ ${NOMO_CI_STAGE:-} != inner ]]; then
         [[ -z $(mounts_under "$CACHE") ]] || die "mounts below $CACHE could not be removed"
         stamp_ok || NEED_BUILD=1
     fi
-    export NOMO_CI_T_LOCK=$(since "$t_lock") NOMO_CI_NEED_BUILD=$NEED_BUILD NOMO_CI_T0=$T0
+    NOMO_CI_T_LOCK=$(since "$t_lock")
+    export NOMO_CI_T_LOCK NOMO_CI_NEED_BUILD=$NEED_BUILD NOMO_CI_T0=$T0
     if [[ ${NOMO_CI_NO_UNSHARE:-0} != 1 ]] && unshare --mount --propagation private true 2>/dev/null; then
         export NOMO_CI_STAGE=inner NOMO_CI_NS=private
         trap - EXIT INT TERM HUP

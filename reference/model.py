@@ -49,6 +49,9 @@ class ReferenceModel:
     interfaces: dict[str, Interface]
     dirichlet: list = field(default_factory=list)
     constraint_vecs: list = field(default_factory=list)
+    # The result file the analysis is run for (set by `nomo reference`), so that an analysis can put
+    # side files (transient fields as XDMF) next to it; None: derive names from the case file.
+    output_path: str | None = None
     _K: PETSc.Mat | None = None
     _M: PETSc.Mat | None = None
 

@@ -55,6 +55,7 @@ def run(args) -> int:
     case = load_case(args.case, parse_overrides(args.set))
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
+    model.output_path = out
     result = runner(case.analysis)(model, progress=con.progress)
     summary = {
         "case": args.case,

@@ -76,7 +76,10 @@ DEFAULTS = {
     "crank_width": 0.10,        # m, outward (y) run of each crank
     "crank_rise": 0.08,         # m, rise (z) of each crank
     "arm_length": 0.28,         # m, rearward (x) run of each arm, corner of bend 2 to rod end
-    "arm_drop": 0.03,           # m, drop (-z) of each arm over its length (negative: rises)
+    # Negative: the arms rise 50 mm to the rod ends. That lever (crank rise + arm rise = 0.13 m
+    # above the bar's axis) is what lets load case 3's "x at point 1" hold the bar's roll about
+    # y; with arms that drop, that case's linear tip rotation exceeded 1 rad at 1000 N.
+    "arm_drop": -0.05,          # m, drop (-z) of each arm over its length (negative: rises)
     "seat_length": 0.04,        # m, length of every interface patch along the rod
     "material": "steel",
 }

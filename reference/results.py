@@ -4,7 +4,8 @@ File layout (schema ``nomo-reference/1``):
 
     /                      attrs: schema, analysis, n_dofs, ranks, wall_s, units, case (TOML text), versions (JSON)
     /interfaces/<name>/u   (n_steps, 3) translation of the reference point, m
-    /interfaces/<name>/rot (n_steps, 3) rotation (small-angle vector of the patch fit), rad
+    /interfaces/<name>/rot (n_steps, 3) rotation (small-angle vector of the patch fit; nonlinear analyses:
+                           the finite rotation vector of the patch's rigid fit, reference/finite_motion.py), rad
     /steps/time or /steps/load_factor   (n_steps,) what the steps are
     /extra/<key>           analysis-specific arrays (buckling factors, Newton iterations, energy ...)
 

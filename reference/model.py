@@ -100,7 +100,10 @@ class ReferenceModel:
         return out
 
 
-def build_model(case: Case, comm=MPI.COMM_WORLD) -> ReferenceModel:
+def build_model(case: Case, comm=MPI.COMM_WORLD, allow_free: bool = False) -> ReferenceModel:
+    """The model of ``case``. allow_free: accept a case without supports (a free body, e.g. for the
+    inertia-relief unit load cases of reference/unit_geometric_stiffness.py); analyses other than
+    transient need supports otherwise."""
     body = load_body_mesh(case, comm)
     for name, spec in case.interfaces.items():
         if spec.surface not in body.surfaces:
@@ -112,7 +115,7 @@ def build_model(case: Case, comm=MPI.COMM_WORLD) -> ReferenceModel:
         raise InputError(f"{case.source}: {exc}") from None
     eb = elastic_body(body, degree=case.degree, materials=case.materials or None)
     interfaces = {name: interface(eb, name, spec.surface, spec.point) for name, spec in case.interfaces.items()}
-    if not case.supports and case.analysis != "transient":
+    if not case.supports and case.analysis != "transient" and not allow_free:
         raise InputError(f"{case.source}: no [[supports]]: a static analysis needs the body held "
                          "(e.g. [[supports]] interface = \"root\")")
     if case.supports:

@@ -6,7 +6,9 @@ All functions act on the current gmsh model (``gmsh.model``) inside a
 """
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import NamedTuple
 
 import gmsh
 
@@ -87,3 +89,159 @@ def _has_in_field() -> bool:
 
 def _has_size_min() -> bool:
     return _version() >= (4, 11)
+
+
+# --------------------------------------------------------------------------
+# Layout extrusion: planar 2D layouts extruded in z (structured hexahedra or
+# the same geometry for tetrahedra).
+# --------------------------------------------------------------------------
+
+class Patch(NamedTuple):
+    """The closed form of an interface patch a builder tags (for checks and scenes).
+
+    area: m^2; centroid: (x, y, z) in m; normal: outward unit normal (3,)
+    """
+
+    area: float
+    centroid: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+def set_size_field(
+    size: float,
+    near: Sequence[tuple[Iterable[int], float, float]] = (),
+    boxes: Sequence[tuple[Sequence[float], Sequence[float], float]] = (),
+) -> None:
+    """Background mesh size: the minimum of several size fields (all lengths in m).
+
+    size:  the size everywhere (also the global maximum, see :func:`set_global_size`)
+    near:  (surface tags, size on those surfaces, distance over which the size
+           grows linearly back to ``size``): local refinement at interface patches
+    boxes: (lo corner (3,), hi corner (3,), size inside): a constant size in a
+           box, e.g. thin appendages that need elements of their own scale
+    Entries whose size is not below ``size`` are skipped.
+    """
+    set_global_size(size)
+    field = gmsh.model.mesh.field
+    fields: list[int] = []
+    for surfaces, size_near, distance in near:
+        surfaces = sorted(set(int(s) for s in surfaces))
+        if size_near >= size or not surfaces:
+            continue
+        dist = field.add("Distance")
+        field.setNumbers(dist, "SurfacesList" if _has_surfaces_list() else "FacesList", surfaces)
+        thr = field.add("Threshold")
+        field.setNumber(thr, "InField" if _has_in_field() else "IField", dist)
+        field.setNumber(thr, "SizeMin" if _has_size_min() else "LcMin", size_near)
+        field.setNumber(thr, "SizeMax" if _has_size_min() else "LcMax", size)
+        field.setNumber(thr, "DistMin", 0.0)
+        field.setNumber(thr, "DistMax", distance)
+        fields.append(thr)
+    for lo, hi, size_in in boxes:
+        if size_in >= size:
+            continue
+        box = field.add("Box")
+        field.setNumber(box, "VIn", size_in)
+        field.setNumber(box, "VOut", size)
+        for key, value in zip(("XMin", "YMin", "ZMin", "XMax", "YMax", "ZMax"), (*lo, *hi)):
+            field.setNumber(box, key, float(value))
+        fields.append(box)
+    if not fields:
+        return
+    both = field.add("Min")
+    field.setNumbers(both, "FieldsList", fields)
+    field.setAsBackgroundMesh(both)
+
+
+def extrude_layout(surfaces: Sequence[int], height: float, layers: int | None = None) -> list[tuple[int, int]]:
+    """Extrude planar surfaces (OCC) along +z by ``height`` (m); the surfaces must be conformal
+    (fragmented) so that neighbouring columns share their lateral faces.
+
+    layers: None extrudes the geometry only (mesh it with tetrahedra); an int
+            also extrudes the mesh with that many recombined element layers
+            (quadrilaterals on the surfaces become hexahedra).
+    Returns [(volume tag, top surface tag)] in the order of ``surfaces``.
+    Calls ``gmsh.model.occ.synchronize()``.
+    """
+    dim_tags = [(2, int(s)) for s in surfaces]
+    if layers is None:
+        out = gmsh.model.occ.extrude(dim_tags, 0.0, 0.0, height)
+    else:
+        out = gmsh.model.occ.extrude(dim_tags, 0.0, 0.0, height, numElements=[int(layers)], recombine=True)
+    gmsh.model.occ.synchronize()
+    # gmsh returns, per input entity: its top, the extruded volume, then the laterals.
+    pairs = [(out[k][1], out[k - 1][1]) for k in range(1, len(out)) if out[k][0] == 3 and out[k - 1][0] == 2]
+    if len(pairs) != len(dim_tags):
+        raise MeshError(f"extrusion of {len(dim_tags)} surfaces gave {len(pairs)} volumes: unexpected output of gmsh")
+    return pairs
+
+
+def transfinite_layout(sizes: Mapping[int, float], min_counts: Mapping[int, int] | None = None) -> dict[int, int]:
+    """Structured quadrilaterals on a planar OCC layout of four-sided surfaces (for extrusion into hexahedra).
+
+    sizes:      {surface tag: element size in m} for every surface of the layout;
+                each must have exactly four boundary curves, and neighbours must
+                share whole curves (a block-structured layout without T-junctions)
+    min_counts: {curve tag: least number of elements} (e.g. layers across a thin wall)
+
+    Opposite curves of a four-sided surface need the same number of
+    elements, which links curves into chains across the layout; each chain
+    gets the largest count any of its curves asks for (length / size, the
+    size of a curve being the smallest of its surfaces). Sets transfinite
+    curves and surfaces and recombination; returns {curve tag: elements}.
+
+    Why structured: gmsh 4.8 (Debian 12) leaves triangles after blossom
+    recombination next to thin parts even when every boundary count is even,
+    its full-quad options (Mesh.RecombinationAlgorithm 2, 3) leave triangles
+    next to transfinite curves and abort the process on odd curves,
+    Mesh.SubdivisionAlgorithm 1 splits the extruded side faces into twice the
+    layers of their volumes (a non-conformal mesh), and its
+    Frontal-Delaunay for quads (Mesh.Algorithm 8) segfaults on a unit
+    square. Transfinite meshing behaves the same in 4.8 and 4.13.
+    """
+    min_counts = dict(min_counts or {})
+    bounds: dict[int, list[int]] = {}
+    for s in sizes:
+        bounds[int(s)] = sorted({abs(c) for _, c in gmsh.model.getBoundary([(2, int(s))], oriented=False)})
+        if len(bounds[int(s)]) != 4:
+            raise MeshError(
+                f"surface {s} has {len(bounds[int(s)])} boundary curves: a structured layout needs four-sided "
+                "surfaces that share whole curves (split the layout further)"
+            )
+    curves = sorted({c for cs in bounds.values() for c in cs})
+    ends = {c: {abs(p) for _, p in gmsh.model.getBoundary([(1, c)], oriented=False)} for c in curves}
+    parent = {c: c for c in curves}
+
+    def root(c: int) -> int:
+        while parent[c] != c:
+            parent[c] = parent[parent[c]]
+            c = parent[c]
+        return c
+
+    h_curve = {c: float("inf") for c in curves}
+    for s, cs in bounds.items():
+        for a in cs:
+            h_curve[a] = min(h_curve[a], float(sizes[s]))
+            opposite = [b for b in cs if b != a and not (ends[a] & ends[b])]
+            if len(opposite) != 1:
+                raise MeshError(f"surface {s}: curve {a} has {len(opposite)} opposite curves (need a quadrilateral)")
+            parent[root(a)] = root(opposite[0])
+    need: dict[int, int] = {}
+    for c in curves:
+        length = gmsh.model.occ.getMass(1, c)
+        # 1e-9: a length that is a whole multiple of the size must not get one more element
+        n = max(1, math.ceil(length / h_curve[c] - 1e-9), int(min_counts.get(c, 1)))
+        need[root(c)] = max(need.get(root(c), 1), n)
+    counts = {c: need[root(c)] for c in curves}
+    for c, n in counts.items():
+        gmsh.model.mesh.setTransfiniteCurve(c, n + 1)
+    for s in bounds:
+        gmsh.model.mesh.setTransfiniteSurface(s)
+        gmsh.model.mesh.setRecombine(2, s)
+    return counts
+
+
+def cell_type_counts(dim: int = 3) -> dict[str, int]:
+    """{gmsh element name: count} of all elements of dimension ``dim`` in the model."""
+    types, tags, _ = gmsh.model.mesh.getElements(dim)
+    return {gmsh.model.mesh.getElementProperties(t)[0]: len(tg) for t, tg in zip(types, tags)}

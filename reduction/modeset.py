@@ -16,6 +16,20 @@ KINDS = ("rigid", "eigen", "frm", "static", "inertia_relief", "modal_derivative"
 
 
 @dataclass(frozen=True)
+class Dropped:
+    """A vector an operation removed from a set, and why (orthogonalise, deselect, select).
+
+    value: the measured quantity the decision was made on (a norm ratio, a frequency in Hz,
+    a contribution or participation factor); the reason says which, with the threshold.
+    """
+
+    generator: str
+    kind: str
+    reason: str
+    value: float = float("nan")
+
+
+@dataclass(frozen=True)
 class ModeSet:
     """m shape vectors of one body, distributed like its stiffness matrix.
 

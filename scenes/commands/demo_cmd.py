@@ -39,6 +39,9 @@ def run(args) -> int:
     con.out(format_info(system_info()))
     con.out()
     out = os.path.abspath(args.output)
+    if comm.rank == 0:
+        os.makedirs(out, exist_ok=True)
+    comm.Barrier()
     meshes = {}
     for name in DEFAULT_BODIES:
         path = os.path.join(out, f"{name}.msh")

@@ -78,11 +78,15 @@ class ReferenceModel:
     def constrained_system(self, K: PETSc.Mat | None = None, prefix: str = "nomo_static_") -> ConstrainedSystem:
         return ConstrainedSystem(self.K if K is None else K, self.constraint_vecs, prefix=prefix)
 
-    def load_vector(self, t: float = 0.0, scale: float = 1.0) -> PETSc.Vec:
-        """Σ_j time_j(t) · B_j · load_j (dead loads at the reference configuration), Dirichlet DOFs zeroed."""
+    def load_vector(self, t: float | None = None, scale: float = 1.0) -> PETSc.Vec:
+        """Σ_j time_j(t) · B_j · load_j (dead loads at the reference configuration), Dirichlet DOFs zeroed.
+
+        t = None (static analyses): the loads as written, time functions not applied —
+        a case's time functions describe the transient history only.
+        """
         vec = dfx.new_petsc_vec(self.eb.V)
         for ld in self.case.loads:
-            a = scale * ld.time(t)
+            a = scale * (1.0 if t is None else ld.time(t))
             if a != 0.0:
                 vec.axpy(a, self.interfaces[ld.interface].load_vector(ld.vector6))
         self.zero_dirichlet(vec)

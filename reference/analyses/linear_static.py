@@ -8,8 +8,8 @@ from reference.results import AnalysisResult
 
 
 def solve(model: ReferenceModel, f=None, K=None):
-    """(u, reactions λ) for load f (default: the case's loads at t = 0)."""
-    f = model.load_vector(0.0) if f is None else f
+    """(u, reactions λ) for load f (default: the case's loads, time functions not applied)."""
+    f = model.load_vector() if f is None else f
     system = model.constrained_system(K)
     try:
         return system.solve(f)

@@ -203,7 +203,14 @@ def _circle(fraction):
     return -(1 - math.cos(phi)) / kappa, math.sin(phi) / kappa - L, phi
 
 
-def test_follower_moment_rolls_half_a_circle(tmp_path):
+@pytest.fixture(scope="module")
+def half_rollup(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("rollup")
+    case = _rollup_case(tmp, 0.025)
+    return case, run_nomo_json(["reference", case, "-o", tmp / "r.h5", "--set", "analysis.load_factor=0.5"])
+
+
+def test_follower_moment_rolls_half_a_circle(half_rollup):
     """λ = 1/2 of M = 2πEI/L: a half circle, tip at y = −2ρ, z = 0, turned by π (about +x).
 
     40 elements: Q2 hexahedra lock in membrane when an element's arc is wide
@@ -212,14 +219,28 @@ def test_follower_moment_rolls_half_a_circle(tmp_path):
     0.12 %: tolerance 0.5 %. The rotation vector passes π here, so its
     branch is followed from step to step (|rot| > π is not wrapped).
     """
-    case = _rollup_case(tmp_path, 0.025)
-    s = run_nomo_json(["reference", case, "-o", tmp_path / "r.h5", "--set", "analysis.load_factor=0.5"])
+    s = half_rollup[1]
     print("roll-up: Newton iterations per step", s["newton_iterations"])
     y, z, phi = _circle(0.5)
     tip = s["interfaces"]["tip"]
     assert tip["rot"][0] == pytest.approx(phi, rel=5e-3)
     assert tip["u"][1] == pytest.approx(y, rel=5e-3) and tip["u"][2] == pytest.approx(z, rel=5e-3)
     assert max(s["newton_iterations"]) <= 12
+
+
+@pytest.mark.mpi
+def test_follower_moment_two_ranks_match_one(tmp_path):
+    """Follower loads rotate owned node blocks and fit patches by Vec dots: 2 ranks give the 1-rank state.
+
+    A quarter circle on the 20-element bar in 5 steps keeps both runs to seconds.
+    """
+    case = _rollup_case(tmp_path, 0.05)
+    args = ["reference", case, "-o", tmp_path / "r.h5", "--set", "analysis.load_factor=0.25", "--set", "analysis.steps=5"]
+    one, two = run_nomo_json(args), run_nomo_json(args, ranks=2)
+    assert two["ranks"] == 2 and one["interfaces"]["tip"]["rot"][0] > 1.4   # turned by ~π/2
+    a = np.array(one["interfaces"]["tip"]["u"] + one["interfaces"]["tip"]["rot"])
+    b = np.array(two["interfaces"]["tip"]["u"] + two["interfaces"]["tip"]["rot"])
+    assert np.abs(b - a).max() < 1e-8 * np.abs(a).max(), (a, b)
 
 
 @pytest.mark.slow
@@ -405,3 +426,57 @@ def test_follower_tangent_is_consistent(tmp_path):
     # Measured: 1.5e-3, 1.5e-5 (the O(ε²) of central differences) and 0.69 without the load stiffness.
     assert consistent[0] / consistent[1] == pytest.approx(100, rel=0.2), consistent
     assert consistent[1] < 1e-4 and neglected > 0.1, (consistent, neglected)
+
+
+# ---------------------------------------------------------------- the Newton solver alone
+class _Arctan:
+    """R(u) = arctan(u) − c componentwise: full Newton diverges from |u₀ − root| ≳ 1.4, a line search converges."""
+
+    def __init__(self, c):
+        self.c = np.asarray(c, dtype=float)
+
+    def residual(self, u, r):
+        r.setArray(np.arctan(u.getArray(readonly=True)) - self.c)
+
+    def solve_linearised(self, u, r):
+        du = u.duplicate()
+        with np.errstate(over="ignore", invalid="ignore"):   # the full-Newton run overflows on purpose
+            du.setArray(-r.getArray(readonly=True) * (1 + u.getArray(readonly=True) ** 2))
+        return du
+
+
+def _vec(values):
+    from petsc4py import PETSc
+
+    v = PETSc.Vec().createSeq(len(values), comm=PETSc.COMM_SELF)
+    v.setArray(np.asarray(values, dtype=float))
+    return v
+
+
+@pytest.mark.parametrize("line_search", ["backtrack", "energy"])
+def test_newton_line_searches_rescue_a_diverging_newton(line_search):
+    from reference.newton import NewtonFailure, NewtonSolver
+
+    problem, start = _Arctan([0.0, 0.1, -0.2]), [3.0, -2.0, 2.5]
+    with pytest.raises(NewtonFailure) as info:
+        NewtonSolver(rtol=1e-12, max_iterations=25).solve(problem, _vec(start))
+    assert len(info.value.history) >= 2 and "residual history" in str(info.value)
+    u = _vec(start)
+    res = NewtonSolver(rtol=1e-12, max_iterations=25, line_search=line_search).solve(problem, u)
+    assert np.allclose(u.getArray(), np.tan(problem.c), atol=1e-12)
+    assert res.iterations < 15 and res.residual <= res.tolerance
+    # Near the root the full step is taken: quadratic convergence at the end.
+    h = res.residual_history
+    assert h[-1] < 1e-12 * h[0] and h[-2] < 1e-3 * h[0]
+
+
+def test_newton_rejects_bad_settings():
+    from meshes.errors import InputError
+    from reference.newton import NewtonSolver
+
+    with pytest.raises(InputError, match="max_iterations = 0"):
+        NewtonSolver(max_iterations=0)
+    with pytest.raises(InputError, match="line_search = 'wolfe'"):
+        NewtonSolver(line_search="wolfe")
+    with pytest.raises(InputError, match="rtol = 0 and atol = 0"):
+        NewtonSolver(rtol=0.0, atol=0.0)

@@ -1,0 +1,275 @@
+"""Body files (TOML): how one flexible body is reduced to a modal data file (`nomo reduce`).
+
+A body file names the mesh, element degree, materials and interfaces exactly
+as a case file does (reference/case.py parses those tables, with the same
+checks and messages), and adds what the reduction needs:
+
+* per interface, which loads its joint carries: ``carries = "forces"`` (a
+  ball joint, a bushing: Fx, Fy, Fz) or ``"forces+moments"`` (default: all six);
+  these are the unit loads of the frequency-response modes and of the unit
+  geometric stiffness matrices;
+* ``[frame]``: ``type = "buckens"`` (free-free eigenmodes, mean axes; default)
+  or ``"clamped"`` with ``interface = NAME`` (modes with that interface's
+  rigid fit held, Bᵀφ = 0);
+* ``[modes]``: the recipe — either explicit (``eigen = N``, ``frm =
+  "all-interfaces" | "none" | [names]``, ``omega0 = "half-first" | Hz``,
+  ``omega_max_hz``) or the paper's model F (``recipe = "F"``, ``omega_a_hz``);
+* ``[options]``: ``mode_shapes``, ``stress_modes``, ``geometric_stiffness``,
+  ``damping = {type = "rayleigh", alpha, beta} | {type = "modal", ratio}``.
+
+Everything is checked here, before any mesh or matrix exists; what needs the
+mesh (surface names) is checked by the pipeline before assembly. See
+docs/body-files.md.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+
+from meshes.errors import InputError
+from reference.case import Case, parse_case
+
+FRAMES = ("buckens", "clamped")
+CARRIES = ("forces", "forces+moments")
+RECIPES = ("F",)
+DAMPING_TYPES = ("none", "rayleigh", "modal")
+TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "frame", "modes", "options")
+MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz")
+OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping")
+
+
+@dataclass(frozen=True)
+class RecipeSpec:
+    """Which modes to compute.
+
+    recipe:       None (explicit) or "F" (the paper's model F: frm at every carried unit load at ω₀,
+                  eigenmodes up to 2 ω_a, orthogonalise, deselect)
+    eigen:        number of eigenmodes (explicit recipe)
+    frm:          interfaces whose carried unit loads get a frequency-response mode (empty: none)
+    omega0:       "half-first" (ω₀ = ω₁/2, the paper's step 2) or ω₀/2π in Hz (0: static modes)
+    omega_max_hz: deselect frm whose re-diagonalised frequency ω̄/2π exceeds this (None: keep all)
+    omega_a_hz:   upper frequency of interest ω_a/2π (recipe F)
+    """
+
+    recipe: str | None = None
+    eigen: int = 0
+    frm: tuple[str, ...] = ()
+    omega0: str | float = "half-first"
+    omega_max_hz: float | None = None
+    omega_a_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class DampingSpec:
+    """Structural damping of the reduced model: D = α M + β K (rayleigh) or ζ per mode (modal)."""
+
+    type: str = "none"
+    alpha: float = 0.0      # 1/s
+    beta: float = 0.0       # s
+    ratio: float = 0.0      # ζ, dimensionless
+
+
+@dataclass(frozen=True)
+class BodyFile:
+    source: str
+    title: str
+    case: Case                       # mesh, degree, materials, interfaces (no supports, no loads)
+    carries: dict                    # interface name -> "forces" | "forces+moments"
+    frame: str = "buckens"
+    frame_interface: str | None = None
+    recipe: RecipeSpec = field(default_factory=RecipeSpec)
+    mode_shapes: bool = False
+    stress_modes: bool = False
+    geometric_stiffness: bool = False
+    damping: DampingSpec = field(default_factory=DampingSpec)
+    text: str = field(default="", repr=False)   # the file as written (provenance)
+
+    def unit_loads(self, names=None) -> list[tuple[str, int]]:
+        """(interface, component index 0..5 = Fx..Mz) of every carried unit load, in file order."""
+        names = list(self.carries) if names is None else list(names)
+        return [(n, k) for n in names for k in range(3 if self.carries[n] == "forces" else 6)]
+
+
+def load_body_file(path: str, overrides: dict | None = None) -> BodyFile:
+    """Read and validate a body file. ``overrides``: {dotted.key: value} (from --set)."""
+    if not os.path.isfile(path):
+        raise InputError(f"body file '{path}' does not exist")
+    with open(path, "rb") as fh:
+        text = fh.read().decode("utf-8", errors="replace")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    for key, value in (overrides or {}).items():
+        _set_dotted(raw, key, value)
+    return parse_body_file(raw, source=path, text=text)
+
+
+def _set_dotted(raw: dict, key: str, value) -> None:
+    parts = key.split(".")
+    d = raw
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+        if not isinstance(d, dict):
+            raise InputError(f"--set {key}: '{p}' is not a table")
+    d[parts[-1]] = value
+
+
+def _known(src, table, keys, where):
+    if not isinstance(table, dict):
+        raise InputError(f"{src}: {where} must be a table")
+    for k in table:
+        if k not in keys:
+            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
+
+
+def _number(src, where, value, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
+    if positive and not value > 0:
+        raise InputError(f"{src}: {where} = {value!r}: must be positive")
+    if nonnegative and value < 0:
+        raise InputError(f"{src}: {where} = {value!r}: must not be negative")
+    return float(value)
+
+
+def _bool(src, where, value) -> bool:
+    if not isinstance(value, bool):
+        raise InputError(f"{src}: {where} = {value!r}: must be true or false")
+    return value
+
+
+def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile:
+    src = source
+    _known(src, raw, TOP_KEYS, "the top level")
+    if not raw.get("interfaces"):
+        raise InputError(f"{src}: no [interfaces.NAME] tables: a reduced body needs at least one interface "
+                         "(where joints and force elements attach), e.g. [interfaces.root] surface = \"end0\"")
+    carries, ifaces = {}, {}
+    for name, spec in raw["interfaces"].items():
+        if not isinstance(spec, dict):
+            raise InputError(f"{src}: [interfaces.{name}] must be a table with surface = \"...\"")
+        c = spec.get("carries", "forces+moments")
+        if c not in CARRIES:
+            raise InputError(f"{src}: interfaces.{name}.carries = {c!r}: must be \"forces\" (a ball joint or bushing: "
+                             "Fx, Fy, Fz) or \"forces+moments\" (a clamp or hinge: all six)")
+        carries[name] = c
+        ifaces[name] = {k: v for k, v in spec.items() if k != "carries"}
+    case_raw = {k: raw[k] for k in ("title", "mesh", "element", "materials") if k in raw}
+    case_raw["interfaces"] = ifaces
+    case_raw["analysis"] = {"type": "linear_static"}  # placeholder: a body file runs no nodal analysis
+    case = parse_case(case_raw, source=src)
+
+    frame_t = raw.get("frame", {})
+    _known(src, frame_t, ("type", "interface"), "[frame]")
+    frame = frame_t.get("type", "buckens")
+    if frame not in FRAMES:
+        raise InputError(f"{src}: [frame] type = {frame!r}: must be \"buckens\" (free-free, mean axes) or "
+                         "\"clamped\" (with interface = NAME)")
+    frame_iface = frame_t.get("interface")
+    if frame == "clamped":
+        if frame_iface not in carries:
+            raise InputError(f"{src}: [frame] type = \"clamped\" needs interface = one of {', '.join(carries)} "
+                             f"(got {frame_iface!r})")
+    elif frame_iface is not None:
+        raise InputError(f"{src}: [frame] interface = {frame_iface!r} is only used with type = \"clamped\"; "
+                         "remove it or set type = \"clamped\"")
+
+    recipe = _parse_recipe(src, raw.get("modes"), carries, frame_iface)
+
+    opts = raw.get("options", {})
+    _known(src, opts, OPTIONS_KEYS, "[options]")
+    mode_shapes = _bool(src, "options.mode_shapes", opts.get("mode_shapes", False))
+    stress_modes = _bool(src, "options.stress_modes", opts.get("stress_modes", False))
+    kgeo = _bool(src, "options.geometric_stiffness", opts.get("geometric_stiffness", False))
+    damping = _parse_damping(src, opts.get("damping", {"type": "none"}))
+    return BodyFile(src, str(raw.get("title", os.path.splitext(os.path.basename(src))[0])), case, carries,
+                    frame, frame_iface, recipe, mode_shapes, stress_modes, kgeo, damping, text)
+
+
+def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
+    if t is None:
+        raise InputError(f"{src}: missing [modes] table: give eigen = N (and frm = \"all-interfaces\"), "
+                         "or recipe = \"F\" with omega_a_hz = ...")
+    _known(src, t, MODES_KEYS, "[modes]")
+    recipe = t.get("recipe")
+    if recipe is not None and recipe not in RECIPES:
+        raise InputError(f"{src}: modes.recipe = {recipe!r}: the known recipe is \"F\" (the paper's model F); "
+                         "or leave it out and give eigen = N, frm = ...")
+    frm_v = t.get("frm", "all-interfaces" if recipe == "F" else "none")
+    if frm_v == "all-interfaces":
+        frm = tuple(n for n in carries if n != frame_iface)
+    elif frm_v == "none":
+        frm = ()
+    elif isinstance(frm_v, list) and all(isinstance(n, str) for n in frm_v):
+        for n in frm_v:
+            if n not in carries:
+                raise InputError(f"{src}: modes.frm names interface '{n}', which is not defined "
+                                 f"(interfaces: {', '.join(carries)})")
+        if len(set(frm_v)) != len(frm_v):
+            raise InputError(f"{src}: modes.frm = {frm_v}: an interface is named twice")
+        frm = tuple(frm_v)
+    else:
+        raise InputError(f"{src}: modes.frm = {frm_v!r}: give \"all-interfaces\", \"none\" or a list of interface "
+                         f"names (interfaces: {', '.join(carries)})")
+    if frame_iface is not None and frame_iface in frm:
+        raise InputError(f"{src}: modes.frm includes '{frame_iface}', the clamped frame interface: its loads are "
+                         "reactions of the frame and give no deformation; remove it from frm")
+    omega0 = t.get("omega0", "half-first")
+    if omega0 != "half-first":
+        omega0 = _number(src, "modes.omega0", omega0, nonnegative=True) if not isinstance(omega0, str) else None
+        if omega0 is None:
+            raise InputError(f"{src}: modes.omega0 = {t['omega0']!r}: give \"half-first\" (ω₀ = ω₁/2) or a "
+                             "frequency in Hz (0: static modes)")
+    omax = t.get("omega_max_hz")
+    omax = None if omax is None else _number(src, "modes.omega_max_hz", omax, positive=True)
+    if recipe == "F":
+        if "eigen" in t:
+            raise InputError(f"{src}: modes.eigen with recipe = \"F\": the recipe takes every eigenmode up to "
+                             "2·omega_a_hz; remove eigen (or drop recipe and give eigen = N)")
+        if "omega_a_hz" not in t:
+            raise InputError(f"{src}: recipe = \"F\" needs omega_a_hz, the upper frequency of interest in Hz "
+                             "(e.g. omega_a_hz = 40)")
+        oa = _number(src, "modes.omega_a_hz", t["omega_a_hz"], positive=True)
+        if not frm:
+            raise InputError(f"{src}: recipe = \"F\" builds frequency-response modes for the interface loads; "
+                             "frm = \"none\" leaves none (give interfaces or drop recipe)")
+        return RecipeSpec("F", 0, frm, omega0, omax, oa)
+    if "omega_a_hz" in t:
+        raise InputError(f"{src}: modes.omega_a_hz is the recipe-F frequency of interest; add recipe = \"F\" or "
+                         "remove it")
+    eigen = t.get("eigen", 0)
+    if isinstance(eigen, bool) or not isinstance(eigen, int) or eigen < 0:
+        raise InputError(f"{src}: modes.eigen = {eigen!r}: must be a whole number of eigenmodes >= 0 (e.g. 8)")
+    if eigen == 0 and not frm:
+        raise InputError(f"{src}: [modes] asks for no modes: give eigen = N and/or frm = \"all-interfaces\"")
+    if eigen == 0 and omega0 == "half-first":
+        raise InputError(f"{src}: modes.omega0 = \"half-first\" needs the first eigenfrequency: give eigen >= 1 "
+                         "or omega0 in Hz")
+    return RecipeSpec(None, eigen, frm, omega0, omax, None)
+
+
+def _parse_damping(src, d) -> DampingSpec:
+    _known(src, d, ("type", "alpha", "beta", "ratio"), "options.damping")
+    kind = d.get("type", "none")
+    if kind not in DAMPING_TYPES:
+        raise InputError(f"{src}: options.damping.type = {kind!r}: must be one of {', '.join(DAMPING_TYPES)}")
+    if kind == "rayleigh":
+        if "ratio" in d or not ("alpha" in d or "beta" in d):
+            raise InputError(f"{src}: options.damping: type = \"rayleigh\" takes alpha (1/s) and/or beta (s), "
+                             "D = alpha·M + beta·K (e.g. {type = \"rayleigh\", beta = 1e-4})")
+        return DampingSpec("rayleigh", _number(src, "options.damping.alpha", d.get("alpha", 0.0), nonnegative=True),
+                           _number(src, "options.damping.beta", d.get("beta", 0.0), nonnegative=True))
+    if kind == "modal":
+        if "alpha" in d or "beta" in d or "ratio" not in d:
+            raise InputError(f"{src}: options.damping: type = \"modal\" takes ratio = ζ, the damping ratio of "
+                             "every mode (e.g. {type = \"modal\", ratio = 0.01})")
+        zeta = _number(src, "options.damping.ratio", d["ratio"], nonnegative=True)
+        if zeta >= 1.0:
+            raise InputError(f"{src}: options.damping.ratio = {zeta}: must be below 1 (critical damping)")
+        return DampingSpec("modal", ratio=zeta)
+    if len(d) > (1 if "type" in d else 0):
+        raise InputError(f"{src}: options.damping: type = \"none\" takes no other keys ({', '.join(d)})")
+    return DampingSpec()

@@ -114,6 +114,10 @@ def parse_options(raw: dict, source: str = "case") -> Settings:
     """Settings from the [analysis] options; errors name the key, the value and the fix."""
     where = f"{source}: [analysis]"
     for key in raw:
+        if isinstance(raw[key], dict):
+            raise InputError(f"{where} '{key}' is a table ([analysis.{key}]): transient options go directly in "
+                             f"[analysis], e.g. [analysis] type = \"transient\", dt = 1e-3, t_end = 1.0 "
+                             f"(--set analysis.dt=...)")
         if key not in OPTIONS:
             raise InputError(f"{where} unknown option '{key}' for transient (options: {', '.join(OPTIONS)})")
     o = {**OPTIONS, **raw}

@@ -377,6 +377,7 @@ def test_linear_transient_rejects_large_prescribed_rotation():
     ({"dt": 1e-3, "t_end": 1.0, "field_every": 0}, r"field_every = 0"),
     ({"dt": 1e-3, "t_end": 1.0, "field_times": [2.0]}, r"field_times entry 2.0 s is after t_end"),
     ({"dt": 1e-3, "t_end": 1.0, "stepsize": 1}, r"unknown option 'stepsize' for transient"),
+    ({"transient": {"dt": 1e-3}}, r"'transient' is a table \(\[analysis.transient\]\): transient options go directly"),
 ])
 def test_bad_options(options, match):
     with pytest.raises(InputError, match=match):

@@ -5,6 +5,7 @@
     nomo info --system                          BLAS, DOLFINx, PETSc, SLEPc, MPI in use
     nomo modes FILE.msh [--material M] [--fix SURFACE ...] [--degree 1|2] [--n N] [-o OUT.xdmf] [--json]
     nomo reference CASE.toml [-o OUT.h5] [--set key=value ...] [--json]   a nodal reference solution
+    nomo reduce BODY.toml [-o BODY.h5] [--exudyn BODY.npz] [--set key=value ...] [--json]   modal data
     nomo demo [-o DIR]                          the main job end to end on built-in defaults
 
 Every command validates its input before any work starts; errors name the
@@ -20,12 +21,12 @@ from meshes.errors import InputError, NomoError
 
 
 def _parser() -> argparse.ArgumentParser:
-    from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd, reference_cmd
+    from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd, reduce_cmd, reference_cmd
 
     p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
                                 "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, demo_cmd):
+    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd):
         mod.register(sub)
     return p
 

@@ -41,7 +41,7 @@ import tempfile
 import numpy as np
 
 from meshes.errors import InputError
-from reduction.modal_data import SCHEMA, ModalData
+from reduction.modal_data import SCHEMA, ModalData, _publish
 
 FILE_VERSION = 1
 RIGID_NODE_TYPE = "NodeType.RotationEulerParameters"
@@ -108,7 +108,7 @@ def write_exudyn_npz(data: ModalData, path: str) -> str:
     os.close(fd)
     try:
         np.savez(tmp, **fields)
-        os.replace(tmp, path)
+        _publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

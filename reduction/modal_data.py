@@ -148,13 +148,22 @@ def write_modal_data(path: str, data: ModalData) -> None:
                 else:
                     f.create_dataset(p, data=arr)
             for group, attrs in data.attrs.items():
-                obj = f.require_group(group) if group != "/" else f
+                # a path names a group or a dataset (attributes of one dataset, e.g. /reduced/damping)
+                obj = f if group == "/" else (f[group] if group in f else f.require_group(group))
                 for k, v in attrs.items():
                     obj.attrs[k] = _attr_value(group, k, v)
-        os.replace(tmp, path)
+        _publish(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _publish(tmp: str, path: str) -> None:
+    """Give the temporary file the permissions of a normally created one (mkstemp makes it 0600), rename it."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
 
 
 def _attr_value(group, key, v):

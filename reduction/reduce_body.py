@@ -1,0 +1,315 @@
+"""Reduce one body file to modal data: the pipeline behind `nomo reduce`.
+
+    body file ─► mesh, materials, interfaces (reference.model.build_model; checked before assembly)
+              ─► K, M of the unconstrained body
+              ─► modes: eigenmodes (Buckens or clamped frame) + frequency-response modes at ω₀
+                 ─► orthogonalise (M-orthonormal, K-diagonal, dependent vectors dropped)
+                 ─► deselect frm with ω̄ > omega_max_hz;     or the model-F recipe
+              ─► invariants, interface motions Bᵀφ, damping, optional shapes / stress modes / unit K_geo
+              ─► ModalData (gathered on rank 0; global node-major DOF numbering)
+
+Collective on ``comm``; every rank returns the summary, rank 0 also the data.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from meshes.errors import InputError
+from reduction.body_file import BodyFile
+from reduction.damping import reduced_damping
+from reduction.invariants import floating_frame_invariants, frame_coupling
+from reduction.modal_data import SCHEMA, ModalData
+from reduction.modeset import Dropped, ModeSet
+
+DOF_ORDERING = ("node-major: DOF 3*i + k is component k (0 x, 1 y, 2 z) of node i; node i at "
+                "/mesh/node_coordinates[i]; global PETSc numbering of the run that wrote the file")
+UNITS = {"length": "m", "mass": "kg", "time": "s", "force": "N", "frequency": "Hz", "stress": "Pa",
+         "modal_coordinate": "kg^0.5*m (mass-normalised modes: phi^T M phi = 1)"}
+
+
+@dataclass
+class Reduction:
+    summary: dict
+    data: ModalData | None = None        # rank 0 only
+    timings: dict = field(default_factory=dict)
+
+
+def mesh_hash(bf: BodyFile) -> tuple[str, str]:
+    """(sha256 hex, what was hashed): the .msh bytes, or the builder's name, parameters and mesh options."""
+    spec = bf.case.mesh
+    if spec.file:
+        with open(spec.file, "rb") as fh:
+            return hashlib.sha256(fh.read()).hexdigest(), f"file {spec.file}"
+    from meshes import registry
+
+    opts = registry.default_options(spec.builder)
+    changes = {k: getattr(spec, k) for k in ("size", "hex", "layers", "refine") if getattr(spec, k) is not None}
+    opts = opts.with_(order=spec.order, **changes)
+    key = json.dumps({"builder": spec.builder, "params": registry.validate(spec.builder, spec.params),
+                      "options": dataclasses.asdict(opts)}, sort_keys=True)
+    return hashlib.sha256(key.encode()).hexdigest(), f"builder {key}"
+
+
+def _case_for(bf: BodyFile):
+    """The reference Case of the body: no loads; the clamped frame's interface as a six-component support."""
+    from reference.constraints import Support
+
+    supports = (Support(bf.frame_interface),) if bf.frame == "clamped" else ()
+    return dataclasses.replace(bf.case, supports=supports)
+
+
+def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_line: str = "") -> Reduction:
+    """Run the reduction of ``bf``; see the module docstring."""
+    from reference.model import build_model
+
+    say = progress or (lambda msg: None)
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    say(f"{bf.source}: mesh and interfaces on {comm.size} rank(s)")
+    model = build_model(_case_for(bf), comm, allow_free=True)
+    eb = model.eb
+    timings["setup"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    K, M = model.K, model.M
+    timings["assembly"] = time.perf_counter() - t
+    say(f"assembled K and M: {eb.n_dofs} DOFs, degree {bf.case.degree}")
+
+    modes, dropped = _mode_set(bf, model, K, M, say, timings)
+
+    t = time.perf_counter()
+    say(f"invariants of {len(modes)} modes")
+    inv = floating_frame_invariants(eb, modes, M, K)
+    damping = reduced_damping(inv.modal_mass, inv.modal_stiffness, bf.damping.type, alpha=bf.damping.alpha,
+                              beta=bf.damping.beta, ratio=bf.damping.ratio)
+    timings["invariants"] = time.perf_counter() - t
+    datasets, attrs = _assemble(bf, model, modes, inv, damping, dropped, comm, say, command_line, timings)
+
+    ct, cr = frame_coupling(inv)
+    summary = {
+        "body_file": bf.source,
+        "title": bf.title,
+        "frame": bf.frame if bf.frame == "buckens" else f"clamped at {bf.frame_interface}",
+        "n_modes": len(modes),
+        "frequencies_hz": [{"index": i, "kind": k, "frequency_hz": float(f), "generator": g}
+                           for i, (k, f, g) in enumerate(zip(modes.kinds, modes.frequencies_hz, modes.generators))],
+        "dropped": [dataclasses.asdict(d) for d in dropped],
+        "n_dofs": eb.n_dofs,
+        "n_nodes": eb.n_dofs // 3,
+        "ranks": comm.size,
+        "mass_kg": inv.mass,
+        "centre_of_mass_m": inv.centre_of_mass.tolist(),
+        "frame_coupling": {"translational": ct, "rotational": cr},
+        "interfaces": {n: {"carries": bf.carries[n]} for n in bf.carries},
+        "datasets": {},
+    }
+    data = None
+    if comm.rank == 0:
+        attrs["/provenance"]["timings_json"] = json.dumps(timings)
+        data = ModalData(datasets, attrs, source="")
+        summary["datasets"] = {p: list(np.shape(a)) for p, a in sorted(datasets.items())}
+    summary["datasets"] = comm.bcast(summary["datasets"], root=0)
+    return Reduction(summary, data, timings)
+
+
+# ---------------------------------------------------------------- modes
+def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dropped]]:
+    from reduction.eigenmodes import eigenmodes, rigid_body_modes
+    from reduction.frm import frequency_response_modes
+    from reduction.orthogonalise import orthogonalise
+    from reduction.unit_loads import unit_loads
+    from reference.interfaces import LOAD_COMPONENTS
+
+    r = bf.recipe
+    eb = model.eb
+    coords = eb.owned_node_coordinates()
+    clamped = bf.frame == "clamped"
+    constraints = list(model.interfaces[bf.frame_interface].columns) if clamped else []
+    if r.recipe == "F":
+        return _recipe_f(bf, model, K, M, coords, constraints, say, timings)
+
+    t = time.perf_counter()
+    rigid = None
+    if r.eigen:
+        modes = eigenmodes(K, M, r.eigen, free=True, coords=coords, frame=bf.frame, constraints=constraints,
+                           rigid=not clamped, progress=say)
+        if not clamped:
+            rigid = modes.of_kind("rigid")
+    else:
+        modes = rigid_body_modes(M, coords, K=K) if not clamped else None
+        rigid = modes
+    timings["eigen"] = time.perf_counter() - t
+    dropped: list[Dropped] = []
+    t = time.perf_counter()
+    if r.frm:
+        comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in r.frm}
+        loads = unit_loads({n: model.interfaces[n] for n in r.frm}, comps)
+        first = None
+        if r.omega0 == "half-first":
+            first = float(modes.of_kind("eigen").frequencies_hz[0])
+        frm = frequency_response_modes(K, M, loads, free=not clamped, omega0=r.omega0, first_hz=first,
+                                       coords=coords, constraints=constraints, progress=say)
+        modes = frm if modes is None else modes.concat(frm)
+        timings["frm"] = time.perf_counter() - t
+        t = time.perf_counter()
+        # Rigid modes go first (orthogonalise works kind by kind): the frm lose their rigid-body part,
+        # which puts them in the Buckens frame too; the rigid modes are then dropped (the frame carries them).
+        modes, dropped = orthogonalise(modes, K, M, progress=say)
+        timings["orthogonalise"] = time.perf_counter() - t
+        if r.omega_max_hz is not None:
+            keep, out = [], []
+            for i, (k, f, g) in enumerate(zip(modes.kinds, modes.frequencies_hz, modes.generators)):
+                if k in ("eigen", "rigid") or f <= r.omega_max_hz:
+                    keep.append(i)
+                else:
+                    out.append(Dropped(g, k, f"frequency ω̄/2π = {f:.4g} Hz above omega_max_hz = "
+                                             f"{r.omega_max_hz:.4g} Hz", float(f)))
+            modes, dropped = modes.subset(keep), dropped + out
+    else:
+        timings["frm"] = 0.0
+    modes = modes.subset([i for i, k in enumerate(modes.kinds) if k != "rigid"])
+    if not len(modes):
+        raise InputError(f"{bf.source}: no modes left after deselection (dropped: "
+                         f"{'; '.join(d.generator + ': ' + d.reason for d in dropped)}); raise omega_max_hz")
+    return modes, dropped
+
+
+def _recipe_f(bf, model, K, M, coords, constraints, say, timings):
+    try:
+        from reduction import recipe_f
+    except ImportError as exc:
+        raise InputError(f"{bf.source}: recipe = \"F\" needs reduction/recipe_f.py, which this nomo lacks "
+                         f"({exc}); give eigen = N and frm = \"all-interfaces\" instead") from None
+    raise InputError(f"{bf.source}: recipe = \"F\" is not wired yet ({recipe_f.__name__})")
+
+
+# ---------------------------------------------------------------- file contents
+def _gather_rows(comm, local: np.ndarray):
+    parts = comm.gather(np.ascontiguousarray(local), root=0)
+    return np.concatenate(parts, axis=0) if comm.rank == 0 else None
+
+
+def _json(obj) -> str:
+    def default(o):
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, np.generic):
+            return o.item()
+        if dataclasses.is_dataclass(o):
+            return dataclasses.asdict(o)
+        return str(o)
+
+    return json.dumps(obj, default=default, sort_keys=True)
+
+
+def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, say, command_line="", timings=None):
+    """(datasets, attrs) of the modal data file; complete on rank 0 (other ranks: partial, unused)."""
+    from reference import dolfinx_compat as dfx
+    from reference.patch_nodes import patch_nodes
+
+    eb = model.eb
+    m = len(modes)
+    timings = {} if timings is None else timings
+    t = time.perf_counter()
+    X = _gather_rows(comm, eb.owned_node_coordinates())
+    ds: dict[str, np.ndarray] = {}
+    at: dict[str, dict] = {}
+    ds["/mesh/node_coordinates"] = X
+    ds["/modes/kinds"] = np.array(modes.kinds, dtype=str)
+    ds["/modes/generators"] = np.array(modes.generators, dtype=str)
+    ds["/modes/frequencies_hz"] = np.asarray(modes.frequencies_hz, dtype=float)
+    ds["/reduced/mass"] = inv.modal_mass
+    ds["/reduced/stiffness"] = inv.modal_stiffness
+    ds["/reduced/damping"] = damping
+    at["/reduced/damping"] = {"model": bf.damping.type, "alpha": bf.damping.alpha, "beta": bf.damping.beta,
+                              "ratio": bf.damping.ratio}
+    for name, arr in inv.arrays().items():
+        ds[f"/invariants/{name}"] = np.asarray(arr, dtype=float)
+    if bf.mode_shapes:
+        shapes = _gather_rows(comm, modes.local_array())
+        ds["/modes/shapes"] = shapes
+    for name, iface in model.interfaces.items():
+        motion = np.array([iface.motion(v) for v in modes.vectors]).T.reshape(6, m)
+        nodes, weights = patch_nodes(eb, iface.surface)
+        nodes_all, w_all = _gather_rows(comm, nodes), _gather_rows(comm, weights)
+        ds[f"/interfaces/{name}/motion"] = motion
+        ds[f"/interfaces/{name}/nodes"] = nodes_all
+        ds[f"/interfaces/{name}/weights"] = w_all
+        at[f"/interfaces/{name}"] = {"surface": iface.surface, "carries": bf.carries[name],
+                                     "point": np.asarray(iface.point, dtype=float),
+                                     "centroid": np.asarray(iface.centroid, dtype=float), "area": float(iface.area),
+                                     "components": "ux,uy,uz,rx,ry,rz (m and rad per unit modal coordinate, "
+                                                   "at the reference point)"}
+    timings["interfaces"] = time.perf_counter() - t
+    if bf.stress_modes:
+        from reference.stress_modes import VOIGT, CellStress
+
+        t = time.perf_counter()
+        say(f"stress modes: σ(φ) cell means of {m} modes")
+        cs = CellStress(eb)
+        local = np.stack([cs(v) for v in modes.vectors]) if m else np.zeros((0, cs.n_owned, 6))
+        parts = comm.gather(local, root=0)
+        centres = _gather_rows(comm, cs.centres)
+        if comm.rank == 0:
+            ds["/stress_modes/values"] = np.concatenate(parts, axis=1)
+            ds["/stress_modes/cell_centres"] = centres
+        at["/stress_modes"] = {"location": "cell_mean", "voigt": ",".join(VOIGT), "unit": "Pa per unit modal coordinate"}
+        timings["stress_modes"] = time.perf_counter() - t
+    if bf.geometric_stiffness:
+        t = time.perf_counter()
+        _geometric_stiffness(bf, model, modes, ds, at, say)
+        timings["geometric_stiffness"] = time.perf_counter() - t
+    mh, hashed = mesh_hash(bf)
+    cell_type = dfx.cell_name(eb.mesh)
+    at["/"] = {"schema": SCHEMA, "title": bf.title, "body_file": os.path.abspath(bf.source), "frame": bf.frame,
+               "frame_interface": bf.frame_interface or "", "normalisation": modes.normalisation,
+               "dof_ordering": DOF_ORDERING, "n_nodes": int(eb.n_dofs // 3), "n_dofs": int(eb.n_dofs),
+               "n_modes": int(m), "element_degree": int(bf.case.degree), "cell_type": cell_type,
+               "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    at["/units"] = dict(UNITS)
+    at["/modes"] = {"normalisation": modes.normalisation,
+                    "recipe": "F" if bf.recipe.recipe == "F" else "explicit",
+                    "recipe_json": _json(dataclasses.asdict(bf.recipe))}
+    at["/provenance"] = {"mesh_hash": mh, "mesh_hashed": hashed, "body_file_text": bf.text,
+                         "command_line": command_line or f"nomo reduce {bf.source}", "versions_json": _json(dfx.versions()),
+                         "modes_json": _json(modes.provenance), "dropped_json": _json([dataclasses.asdict(d) for d in dropped]),
+                         "consistency_json": _json(inv.consistency), "ranks": int(comm.size),
+                         "frame_coupling": np.array(frame_coupling(inv))}
+    return ds, at
+
+
+def _geometric_stiffness(bf, model, modes, ds, at, say):
+    try:
+        from reference.unit_geometric_stiffness import interface_loads, inertia_loads, unit_geometric_stiffness
+    except ImportError as exc:
+        raise InputError(f"{bf.source}: options.geometric_stiffness = true needs "
+                         f"reference/unit_geometric_stiffness.py, which this nomo lacks ({exc}); set it false") from None
+    cases = []
+    for name in bf.carries:
+        if bf.frame == "clamped" and name == bf.frame_interface:
+            continue  # the frame interface's loads are the support reactions
+        k = 3 if bf.carries[name] == "forces" else 6
+        cases.extend(interface_loads(model, [name])[:k])
+    cases.extend(inertia_loads())
+    say(f"unit geometric stiffness: {len(cases)} load cases")
+    mats = unit_geometric_stiffness(model, cases, free=bf.frame != "clamped", progress=say)
+    for case in cases:
+        A = mats[case.name]
+        ds[f"/geometric_stiffness/{case.name}"] = modes.project(A)
+        at[f"/geometric_stiffness/{case.name}"] = {
+            "kind": case.kind, "unit": case.unit, "interface": case.interface or "",
+            "component": -1 if case.component is None else int(case.component),
+            "a0": np.asarray(case.a0, dtype=float), "A": np.asarray(case.A, dtype=float).reshape(-1)}
+        A.destroy()
+    at["/geometric_stiffness"] = {"support": "inertia_relief" if bf.frame != "clamped" else "clamped frame interface",
+                                  "meaning": "Phi^T Kgeo_j Phi per unit load L_j: K_geo,r(t) = sum_j L_j(t) * dataset_j"}

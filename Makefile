@@ -32,12 +32,19 @@ deb:
 
 # A virtual environment on /usr/bin/python3 that sees Debian's packages,
 # with nomo installed in editable mode (re-installed when pyproject.toml changes).
-venv: $(VENV)/.nomo-installed
+venv: $(VENV)/.nomo-installed $(VENV)/.exudyn-tried
 
 $(VENV)/.nomo-installed: pyproject.toml | deb
 	@[ -x $(PY) ] || { echo "nomo setup: creating $(VENV)"; /usr/bin/python3 -m venv --system-site-packages $(VENV); }
 	@echo "nomo setup: installing nomo (editable) into $(VENV)"
 	@$(PY) -m pip install -q --no-build-isolation --no-deps --no-index -e .
+	@touch $@
+
+# Exudyn: the optional `bench` extra (benchmarks, and the Exudyn export test, which skips without it).
+# Tried once per venv; without PyPI the failure is reported, not fatal.
+$(VENV)/.exudyn-tried: | $(VENV)/.nomo-installed
+	@$(PY) -c "import exudyn" 2>/dev/null || $(PY) -m pip install -q --disable-pip-version-check \
+	    --timeout 20 --retries 1 exudyn || echo "nomo setup: exudyn not installed (optional: its tests skip)"
 	@touch $@
 
 demo: setup

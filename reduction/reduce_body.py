@@ -42,6 +42,8 @@ class Reduction:
     summary: dict
     data: ModalData | None = None        # rank 0 only
     timings: dict = field(default_factory=dict)
+    model: object = field(default=None, repr=False)   # the ReferenceModel (K, M, interfaces), for checks
+    modes: ModeSet | None = field(default=None, repr=False)
 
 
 def mesh_hash(bf: BodyFile) -> tuple[str, str]:
@@ -119,7 +121,7 @@ def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_lin
         data = ModalData(datasets, attrs, source="")
         summary["datasets"] = {p: list(np.shape(a)) for p, a in sorted(datasets.items())}
     summary["datasets"] = comm.bcast(summary["datasets"], root=0)
-    return Reduction(summary, data, timings)
+    return Reduction(summary, data, timings, model, modes)
 
 
 # ---------------------------------------------------------------- modes

@@ -1,4 +1,4 @@
-"""`nomo info`: what a file holds (a mesh now; modal data files later), or the system in use."""
+"""`nomo info`: what a file holds (a .msh mesh, a .h5 modal data file), or the system in use."""
 from __future__ import annotations
 
 import os
@@ -29,14 +29,18 @@ def run(args) -> int:
         if not args.file:
             return 0
     if not args.file:
-        raise InputError("give a FILE to describe (a .msh mesh) or --system")
+        raise InputError("give a FILE to describe (a .msh mesh, a .h5 modal data file) or --system")
     if not os.path.isfile(args.file):
         raise InputError(f"'{args.file}' does not exist")
     if args.file.endswith(".msh"):
         info = mesh_info(args.file, parse_materials(args.material))
         con.json(info) if args.json else con.out(format_mesh_info(info))
         return 0
-    raise InputError(f"'{args.file}': nomo info reads .msh meshes (got '{os.path.splitext(args.file)[1] or 'no extension'}')")
+    if args.file.endswith(".h5"):
+        info = modal_info(args.file)
+        con.json(info) if args.json else con.out(format_modal_info(info))
+        return 0
+    raise InputError(f"'{args.file}': nomo info reads .msh meshes and .h5 modal data files (got '{os.path.splitext(args.file)[1] or 'no extension'}')")
 
 
 def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
@@ -88,4 +92,70 @@ def format_mesh_info(info: dict) -> str:
         lines.append(f"  {name:<20} tag {s['tag']:<4} {s['area_m2']:.6e} m^2")
     lines.append(f"mass: {info['mass_kg']:.6g} kg")
     lines.append(f"quality: worst {info['quality']['measure']} = {info['quality']['worst']:.4g}")
+    return "\n".join(lines)
+
+
+def modal_info(path: str) -> dict:
+    """Schema, body, modes (kind, frequency, generator), interfaces, datasets with shapes, provenance of a modal data file."""
+    import json
+
+    import numpy as np
+
+    from reduction.modal_data import read_modal_data
+
+    data = read_modal_data(path)
+    root = data.attrs["/"]
+    prov = data.provenance()
+    damping = data.attrs.get("/reduced/damping", {})
+    return {
+        "file": path,
+        "schema": root["schema"],
+        "body": {k: root.get(k) for k in ("title", "body_file", "frame", "frame_interface", "cell_type",
+                                          "element_degree", "n_nodes", "n_dofs", "normalisation", "created")},
+        "mass_kg": float(data["/invariants/mass"]),
+        "centre_of_mass_m": np.asarray(data["/invariants/centre_of_mass"]).tolist(),
+        "n_modes": data.n_modes,
+        "modes": [{"index": i, "kind": k, "frequency_hz": float(f), "generator": str(g)}
+                  for i, (k, f, g) in enumerate(zip(data.kinds, data.frequencies_hz, data["/modes/generators"]))],
+        "damping": {k: v for k, v in damping.items()},
+        "interfaces": {n: {"surface": data.attr(f"/interfaces/{n}", "surface"),
+                           "carries": data.attr(f"/interfaces/{n}", "carries"),
+                           "point_m": np.asarray(data.attr(f"/interfaces/{n}", "point")).tolist(),
+                           "nodes": int(data[f"/interfaces/{n}/nodes"].shape[0])} for n in data.interfaces},
+        "geometric_stiffness_cases": data.geometric_stiffness_cases,
+        "datasets": {p: list(np.shape(a)) for p, a in sorted(data.datasets.items())},
+        "provenance": {k: (json.loads(v) if isinstance(v, str) and k.endswith("_json") else v)
+                       for k, v in prov.items() if k not in ("body_file_text", "modes_json")},
+    }
+
+
+def format_modal_info(info: dict) -> str:
+    b = info["body"]
+    frame = b["frame"] + (f" at {b['frame_interface']}" if b.get("frame_interface") else "")
+    lines = [f"{info['file']}: {info['schema']}, '{b['title']}' ({b['body_file']})",
+             f"body: {b['n_nodes']} nodes, {b['n_dofs']} DOFs, {b['cell_type']} degree {b['element_degree']}, "
+             f"{frame} frame, modes {b['normalisation']}-normalised",
+             f"mass {info['mass_kg']:.6g} kg, centre of mass {[round(c, 6) for c in info['centre_of_mass_m']]} m",
+             f"modes ({info['n_modes']}):", "  mode  kind              frequency [Hz]  generator"]
+    for mo in info["modes"]:
+        lines.append(f"  {mo['index'] + 1:4d}  {mo['kind']:<16} {mo['frequency_hz']:14.6g}  {mo['generator']}")
+    d = info["damping"]
+    lines.append("damping: " + (d.get("model", "none") + (f" (alpha {d.get('alpha')}, beta {d.get('beta')})"
+                                                          if d.get("model") == "rayleigh" else
+                                                          f" (ratio {d.get('ratio')})" if d.get("model") == "modal" else "")))
+    lines.append("interfaces:")
+    for n, i in info["interfaces"].items():
+        lines.append(f"  {n:<16} surface {i['surface']:<16} carries {i['carries']:<15} {i['nodes']} nodes, "
+                     f"point {[round(c, 6) for c in i['point_m']]}")
+    if info["geometric_stiffness_cases"]:
+        lines.append(f"unit geometric stiffness: {len(info['geometric_stiffness_cases'])} cases "
+                     f"({', '.join(info['geometric_stiffness_cases'])})")
+    lines.append("datasets:")
+    for p, shape in info["datasets"].items():
+        lines.append(f"  {p:<48} {tuple(shape)}")
+    pr = info["provenance"]
+    lines.append("provenance:")
+    for k in ("mesh_hash", "mesh_hashed", "command_line", "ranks", "versions_json", "frame_coupling"):
+        if k in pr:
+            lines.append(f"  {k}: {pr[k]}")
     return "\n".join(lines)

@@ -36,7 +36,7 @@ CARRIES = ("forces", "forces+moments")
 RECIPES = ("F",)
 DAMPING_TYPES = ("none", "rayleigh", "modal")
 TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "frame", "modes", "options")
-MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz")
+MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution")
 OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping")
 
 
@@ -51,6 +51,8 @@ class RecipeSpec:
     omega0:       "half-first" (ω₀ = ω₁/2, the paper's step 2) or ω₀/2π in Hz (0: static modes)
     omega_max_hz: deselect frm whose re-diagonalised frequency ω̄/2π exceeds this (None: keep all)
     omega_a_hz:   upper frequency of interest ω_a/2π (recipe F)
+    min_contribution: recipe F: also drop frm whose modal contribution at ω_a is below this
+                  (reduction.deselection; 0.03 ≈ ω̄ > 6 ω_a)
     """
 
     recipe: str | None = None
@@ -59,6 +61,7 @@ class RecipeSpec:
     omega0: str | float = "half-first"
     omega_max_hz: float | None = None
     omega_a_hz: float | None = None
+    min_contribution: float | None = None
 
 
 @dataclass(frozen=True)
@@ -236,10 +239,15 @@ def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
         if not frm:
             raise InputError(f"{src}: recipe = \"F\" builds frequency-response modes for the interface loads; "
                              "frm = \"none\" leaves none (give interfaces or drop recipe)")
-        return RecipeSpec("F", 0, frm, omega0, omax, oa)
-    if "omega_a_hz" in t:
-        raise InputError(f"{src}: modes.omega_a_hz is the recipe-F frequency of interest; add recipe = \"F\" or "
-                         "remove it")
+        mc = t.get("min_contribution")
+        mc = None if mc is None else _number(src, "modes.min_contribution", mc, positive=True)
+        if omax is not None and not omax > 2 * oa:
+            raise InputError(f"{src}: modes.omega_max_hz = {omax} is not above 2·omega_a_hz = {2 * oa}: it would drop "
+                             "frequency-response modes inside the eigenmode range; the paper takes 6·omega_a_hz")
+        return RecipeSpec("F", 0, frm, omega0, omax, oa, mc)
+    for key in ("omega_a_hz", "min_contribution"):
+        if key in t:
+            raise InputError(f"{src}: modes.{key} belongs to recipe = \"F\"; add recipe = \"F\" or remove it")
     eigen = t.get("eigen", 0)
     if isinstance(eigen, bool) or not isinstance(eigen, int) or eigen < 0:
         raise InputError(f"{src}: modes.eigen = {eigen!r}: must be a whole number of eigenmodes >= 0 (e.g. 8)")

@@ -87,7 +87,7 @@ def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_lin
     timings["assembly"] = time.perf_counter() - t
     say(f"assembled K and M: {eb.n_dofs} DOFs, degree {bf.case.degree}")
 
-    modes, dropped = _mode_set(bf, model, K, M, say, timings)
+    modes, dropped, steps = _mode_set(bf, model, K, M, say, timings)
 
     t = time.perf_counter()
     say(f"invariants of {len(modes)} modes")
@@ -101,11 +101,13 @@ def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_lin
     summary = {
         "body_file": bf.source,
         "title": bf.title,
-        "frame": bf.frame if bf.frame == "buckens" else f"clamped at {bf.frame_interface}",
+        "frame": bf.frame,
+        "frame_interface": bf.frame_interface,
         "n_modes": len(modes),
         "frequencies_hz": [{"index": i, "kind": k, "frequency_hz": float(f), "generator": g}
                            for i, (k, f, g) in enumerate(zip(modes.kinds, modes.frequencies_hz, modes.generators))],
         "dropped": [dataclasses.asdict(d) for d in dropped],
+        "recipe_steps": steps,
         "n_dofs": eb.n_dofs,
         "n_nodes": eb.n_dofs // 3,
         "ranks": comm.size,
@@ -125,7 +127,8 @@ def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_lin
 
 
 # ---------------------------------------------------------------- modes
-def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dropped]]:
+def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dropped], list[str]]:
+    from reduction.deselection import deselect_by_frequency
     from reduction.eigenmodes import eigenmodes, rigid_body_modes
     from reduction.frm import frequency_response_modes
     from reduction.orthogonalise import orthogonalise
@@ -137,25 +140,23 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     coords = eb.owned_node_coordinates()
     clamped = bf.frame == "clamped"
     constraints = list(model.interfaces[bf.frame_interface].columns) if clamped else []
+    if r.frm:
+        comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in r.frm}
+        loads = unit_loads({n: model.interfaces[n] for n in r.frm}, comps)
     if r.recipe == "F":
-        return _recipe_f(bf, model, K, M, coords, constraints, say, timings)
+        return _recipe_f(bf, K, M, loads, coords, constraints, say, timings)
 
     t = time.perf_counter()
-    rigid = None
+    # Buckens frame: the rigid modes join the set so that orthogonalise takes them out of the frm.
     if r.eigen:
         modes = eigenmodes(K, M, r.eigen, free=True, coords=coords, frame=bf.frame, constraints=constraints,
                            rigid=not clamped, progress=say)
-        if not clamped:
-            rigid = modes.of_kind("rigid")
     else:
         modes = rigid_body_modes(M, coords, K=K) if not clamped else None
-        rigid = modes
     timings["eigen"] = time.perf_counter() - t
     dropped: list[Dropped] = []
     t = time.perf_counter()
     if r.frm:
-        comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in r.frm}
-        loads = unit_loads({n: model.interfaces[n] for n in r.frm}, comps)
         first = None
         if r.omega0 == "half-first":
             first = float(modes.of_kind("eigen").frequencies_hz[0])
@@ -169,30 +170,45 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
         modes, dropped = orthogonalise(modes, K, M, progress=say)
         timings["orthogonalise"] = time.perf_counter() - t
         if r.omega_max_hz is not None:
-            keep, out = [], []
-            for i, (k, f, g) in enumerate(zip(modes.kinds, modes.frequencies_hz, modes.generators)):
-                if k in ("eigen", "rigid") or f <= r.omega_max_hz:
-                    keep.append(i)
-                else:
-                    out.append(Dropped(g, k, f"frequency ω̄/2π = {f:.4g} Hz above omega_max_hz = "
-                                             f"{r.omega_max_hz:.4g} Hz", float(f)))
-            modes, dropped = modes.subset(keep), dropped + out
+            modes, out = deselect_by_frequency(modes, r.omega_max_hz)
+            dropped += out
     else:
         timings["frm"] = 0.0
     modes = modes.subset([i for i, k in enumerate(modes.kinds) if k != "rigid"])
     if not len(modes):
         raise InputError(f"{bf.source}: no modes left after deselection (dropped: "
                          f"{'; '.join(d.generator + ': ' + d.reason for d in dropped)}); raise omega_max_hz")
-    return modes, dropped
+    steps = [f"eigenmodes: {sum(k == 'eigen' for k in modes.kinds)} ({bf.frame} frame)"]
+    if r.frm:
+        steps.append(f"frm: {len(loads)} unit loads at omega0 = {r.omega0}"
+                     + (f" (f1 = {first:.5g} Hz)" if r.omega0 == "half-first" else " Hz"))
+        steps.append(f"orthogonalise and deselect: {sum(k == 'frm' for k in modes.kinds)} frm kept, "
+                     f"{len(dropped)} dropped")
+    return modes, dropped, steps
 
 
-def _recipe_f(bf, model, K, M, coords, constraints, say, timings):
-    try:
-        from reduction import recipe_f
-    except ImportError as exc:
-        raise InputError(f"{bf.source}: recipe = \"F\" needs reduction/recipe_f.py, which this nomo lacks "
-                         f"({exc}); give eigen = N and frm = \"all-interfaces\" instead") from None
-    raise InputError(f"{bf.source}: recipe = \"F\" is not wired yet ({recipe_f.__name__})")
+def _recipe_f(bf, K, M, loads, coords, constraints, say, timings):
+    """The paper's model F (reduction.recipe_f): eigen, frm, orthogonalise and deselection in one call.
+
+    A clamped frame is the recipe's supported body with the frame interface's six Bᵀφ = 0 rows
+    (the same modes as eigenmodes(frame="clamped")); the Buckens frame its free body, rigid modes
+    orthogonalised against first and then left out.
+    """
+    from reduction.recipe_f import recipe_f
+
+    r = bf.recipe
+    t = time.perf_counter()
+    factor = None if r.omega_max_hz is None else r.omega_max_hz / r.omega_a_hz
+    kwargs = {} if factor is None else {"omega_max_factor": factor}
+    if r.min_contribution is not None:
+        kwargs["min_contribution"] = r.min_contribution
+    res = recipe_f(K, M, loads, r.omega_a_hz, free=bf.frame != "clamped", coords=coords, constraints=constraints,
+                   omega0=r.omega0, rigid=False, progress=say, **kwargs)
+    timings["recipe_f"] = time.perf_counter() - t
+    modes = res.modes
+    if not len(modes):
+        raise InputError(f"{bf.source}: recipe F kept no modes; raise omega_a_hz")
+    return modes, list(res.dropped), [st.line() for st in res.steps]
 
 
 # ---------------------------------------------------------------- file contents

@@ -104,7 +104,10 @@ def run(args) -> int:
     if args.json:
         con.json(s)
         return 0
-    con.out(f"{bf.source}: {s['n_dofs']} DOFs, {s['frame']} frame, {s['n_modes']} modes on {comm.size} rank(s)")
+    frame = s["frame"] + (f" at {s['frame_interface']}" if s["frame_interface"] else "")
+    con.out(f"{bf.source}: {s['n_dofs']} DOFs, {frame} frame, {s['n_modes']} modes on {comm.size} rank(s)")
+    for line in s["recipe_steps"]:
+        con.out(f"  {line}")
     con.out("  mode  kind              frequency [Hz]  generator")
     for f in s["frequencies_hz"]:
         con.out(f"  {f['index'] + 1:4d}  {f['kind']:<16} {f['frequency_hz']:14.6g}  {f['generator']}")

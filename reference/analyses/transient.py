@@ -731,7 +731,21 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
             iterations[n + 1] = 1
         else:
             step.residual(u_new, r)
-            scale = max(r.norm(), fext.norm(), fint.norm(), step.fext_new.norm())
+            # The constant-acceleration predictor is the better start for smooth motion, but a
+            # suddenly applied load makes a_n a spike near the loaded patch that ½Δt² a_n blows
+            # up (inverted elements); then u_n + Δt v_n is better. Start from the smaller residual.
+            r_norm = r.norm()
+            alt = u.copy()
+            alt.axpy(dt, v)
+            sys.prescribe(t_new, alt)
+            step.residual(alt, r)
+            if r.norm() < r_norm:
+                u_new.destroy()
+                u_new = alt
+                r_norm = r.norm()
+            else:
+                alt.destroy()
+            scale = max(r_norm, fext.norm(), fint.norm(), step.fext_new.norm())
             sys.M.mult(a, sys._work)
             scale = max(scale, sys._work.norm())
             start = u_new.copy()

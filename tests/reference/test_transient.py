@@ -426,6 +426,58 @@ def test_example_two_ranks_match_one(tmp_path):
     assert np.abs(h1[:, 1]).max() == pytest.approx(dlf * static, rel=0.03)
 
 
+SPIN_CASE = """
+[mesh]
+builder = "bar"
+params = { length = 0.2, width = 0.02, height = 0.02 }
+size = 0.01
+hex = true
+order = 1
+[element]
+degree = 1
+[materials]
+steel = "E=210e9,nu=0.3,rho=7850"
+[interfaces.root]
+surface = "end0"
+[interfaces.tip]
+surface = "end1"
+[[prescribed]]
+interface = "root"
+axis = [1.0, 0.0, 0.0]
+angle = "1.5707963267948966*(t/0.2 - sin(2*pi*t/0.2)/(2*pi))"
+[[loads]]
+interface = "tip"
+force = [0.0, 0.0, 50.0]
+follower = true
+[analysis]
+type = "transient"
+dt = 0.005
+t_end = 0.05
+nonlinear = true
+field_times = [0.025, 0.05]
+"""
+
+
+def test_nonlinear_two_ranks_match_one(tmp_path):
+    """Nonlinear transient (driven spin-up, a suddenly applied follower load at the tip) on 1 and
+    2 ranks: the same Newton path, the same finite-fit history to 1e-8 relative (measured 1e-15)."""
+    import h5py
+
+    case = tmp_path / "spin.toml"
+    case.write_text(SPIN_CASE)
+    s1 = run_nomo_json(["reference", case, "-o", tmp_path / "one.h5"], ranks=1)
+    s2 = run_nomo_json(["reference", case, "-o", tmp_path / "two.h5"], ranks=2)
+    assert s1["newton_iterations"] == s2["newton_iterations"]
+    with h5py.File(tmp_path / "one.h5") as f1, h5py.File(tmp_path / "two.h5") as f2:
+        for key in ("u", "rot"):
+            h1, h2 = f1[f"interfaces/tip/{key}"][()], f2[f"interfaces/tip/{key}"][()]
+            assert np.abs(h1 - h2).max() < 1e-8 * np.abs(h1).max()
+        # at t = T/4 the clamp has turned by Θ (1/4 − 1/(2π)); the stiff arm's tip follows to ~1e-4
+        theta = math.pi / 2 * (0.25 - 1 / (2 * math.pi))
+        assert f1["interfaces/tip/rot"][-1, 0] == pytest.approx(theta, rel=1e-3)
+    assert s2["field_steps"] == 2 and os.path.isfile(s2["field_file"])
+
+
 def test_command_reports_bad_dt(tmp_path):
     proc = run_nomo(["reference", EXAMPLE, "-o", tmp_path / "x.h5", "--set", "analysis.dt=-0.001",
                      "--set", "mesh.size=0.05"], check=False)

@@ -222,11 +222,12 @@ def parse_case(raw: dict, source: str = "case") -> Case:
         raise InputError(f"{src}: missing [analysis] with type = one of {', '.join(ANALYSES)}")
     if an["type"] not in ANALYSES:
         raise InputError(f"{src}: [analysis] type = '{an['type']}' is unknown (types: {', '.join(ANALYSES)})")
-    # Options: keys of [analysis] itself, plus the sub-table named after the chosen type
-    # ([analysis.nonlinear_static] steps = 10), so a case can carry options for several
-    # analyses and `--set analysis.type=...` switches between them.
-    options = {k: v for k, v in an.items() if k != "type" and not (k in ANALYSES and isinstance(v, dict))}
-    options.update(an.get(an["type"], {}) if isinstance(an.get(an["type"]), dict) else {})
+    # Options: the sub-table named after the chosen type ([analysis.nonlinear_static]
+    # steps = 10), so a case can carry options for several analyses and
+    # `--set analysis.type=...` switches between them, then the keys of [analysis] itself.
+    # Keys directly in [analysis] (and --set analysis.KEY=...) override the sub-table.
+    options = dict(an.get(an["type"], {})) if isinstance(an.get(an["type"]), dict) else {}
+    options.update({k: v for k, v in an.items() if k != "type" and not (k in ANALYSES and isinstance(v, dict))})
     prescribed = _parse_prescribed(src, raw.get("prescribed") or [], interfaces, supports, an["type"])
     return Case(src, mesh, degree, materials, interfaces, tuple(supports), tuple(loads), an["type"], options, raw,
                 prescribed)

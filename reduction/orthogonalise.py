@@ -88,6 +88,11 @@ def orthogonalise(modes: ModeSet, K: PETSc.Mat, M: PETSc.Mat, *, dependence_tol:
     kept: list[PETSc.Vec] = []
     kinds, freqs, gens, dropped, blocks = [], [], [], [], []
     mw = M.createVecLeft()
+    comm = mw.getComm().tompi4py()
+    # This rank's rows of every vector kept so far (kept, then the block in progress): one
+    # matrix product per projection instead of one reduction per vector.
+    Q = np.empty((len(modes), mw.getLocalSize()))
+    nq = 0
     for kind in KINDS:
         idx = [i for i, k in enumerate(modes.kinds) if k == kind]
         if not idx:
@@ -107,11 +112,11 @@ def orthogonalise(modes: ModeSet, K: PETSc.Mat, M: PETSc.Mat, *, dependence_tol:
                 continue
             w = modes.vectors[i].copy()
             w.scale(1.0 / nrm)
-            basis = kept + block
             for _ in range(2):
-                if basis:
+                if nq:
                     M.mult(w, mw)
-                    w.maxpy((-multi_dot(basis, mw)).tolist(), basis)
+                    c = comm.allreduce(Q[:nq] @ mw.getArray(readonly=True))
+                    w.setArray(w.getArray(readonly=True) - c @ Q[:nq])
             M.mult(w, mw)
             rho = math.sqrt(max(w.dot(mw), 0.0))
             if not rho >= dependence_tol:
@@ -119,6 +124,8 @@ def orthogonalise(modes: ModeSet, K: PETSc.Mat, M: PETSc.Mat, *, dependence_tol:
                                                   f"projection {rho:.1e} of its own (tol {dependence_tol:.0e})", rho))
                 continue
             w.scale(1.0 / rho)
+            Q[nq] = w.getArray(readonly=True)
+            nq += 1
             block.append(w)
             block_gens.append(gen)
         if not block:
@@ -139,6 +146,8 @@ def orthogonalise(modes: ModeSet, K: PETSc.Mat, M: PETSc.Mat, *, dependence_tol:
                 new_gens = _eigen_generators(block_gens, X)
             else:
                 new_gens = [f"{kind} ω̄ {j + 1} of {len(block)}" for j in range(len(block))]
+        for j, v in enumerate(new):
+            Q[nq - len(new) + j] = v.getArray(readonly=True)
         kept.extend(new)
         kinds.extend([kind] * len(new))
         freqs.extend(np.sign(theta) * np.sqrt(np.abs(theta)) / (2.0 * math.pi))

@@ -15,7 +15,7 @@ import pytest
 import scipy.linalg
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from meshes.errors import ConvergenceError, InputError
 from reduction.deselection import deselect_by_contribution, deselect_by_frequency, modal_contribution
 from reduction.eigenmodes import eigenmodes, rigid_body_modes
 from reduction.frm import frequency_response_modes
@@ -211,6 +211,13 @@ def test_bad_input(body):
         eigenmodes(body.K, body.M, 2, free=True)
     with pytest.raises(InputError, match="coords"):
         eigenmodes(body.K, body.M, 2, free=True, coords=body.coords[:5])
+
+
+def test_non_convergence_names_the_converged_pairs(body):
+    for kw in ({"free": True, "coords": body.coords},
+               {"free": False, "constraints": body.interfaces["end0"].columns}):
+        with pytest.raises(ConvergenceError, match=r"of 40 pairs"):
+            eigenmodes(body.K, body.M, 40, options={"eps_max_it": 1, "eps_ncv": 41}, **kw)
 
 
 MPI_SNIPPET = r"""

@@ -107,3 +107,12 @@ def test_recipe_reports_every_choice():
     no_rigid = recipe_f(b.K, b.M, loads, f_a, coords=b.coords, rigid=False)
     assert "rigid" not in no_rigid.modes.kinds
     assert len(no_rigid.modes) == len(res.modes) - 6 + steps["deselect by modal contribution"]["dropped"]
+
+
+def test_recipe_on_a_supported_body_keeps_the_supports():
+    b = bar()
+    C = b.interfaces["end0"].columns
+    res = recipe_f(b.K, b.M, unit_loads({"end1": b.interfaces["end1"]}), 300.0, free=False, constraints=C)
+    assert "rigid" not in res.modes.kinds and "frm" in res.modes.kinds
+    for v in res.modes.vectors:
+        assert np.abs(b.interfaces["end0"].motion(v)).max() < 1e-10 * v.norm()

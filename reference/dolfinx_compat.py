@@ -230,3 +230,30 @@ def versions() -> dict[str, str]:
         out["slepc"] = f"unavailable ({exc})"
     out["numpy"] = np.__version__
     return out
+
+
+# ---------------------------------------------------------------- values at quadrature points
+def quadrature_rule(mesh, degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """(points (q, tdim), weights (q,)) of basix's default rule of ``degree`` on the mesh's reference cell.
+
+    The rule FFCx uses for ``metadata={"quadrature_degree": degree}`` on 0.5 and 0.9 (both call
+    basix.make_quadrature with the default rule type).
+    """
+    import basix
+
+    cell = basix.cell.string_to_type(cell_name(mesh))
+    points, weights = basix.make_quadrature(cell, int(degree))
+    return np.asarray(points, dtype=np.float64), np.asarray(weights, dtype=np.float64)
+
+
+def expression(ufl_expr, points: np.ndarray):
+    """A compiled dolfinx.fem.Expression of ``ufl_expr`` at reference ``points`` (q, tdim)."""
+    return dolfinx.fem.Expression(ufl_expr, points)
+
+
+def eval_expression(expr, mesh, cells) -> np.ndarray:
+    """(len(cells), q * value_size) values of ``expr`` on local ``cells`` (point-major, then components)."""
+    cells = np.asarray(cells, dtype=np.int32)
+    if _V09:
+        return expr.eval(mesh, cells)  # 0.9 takes the mesh first
+    return expr.eval(cells)

@@ -300,7 +300,7 @@ def _normalise(x: PETSc.Vec) -> None:
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     opts = _options(model)
     n = int(opts["n"])
-    f = model.load_vector(0.0)
+    f = model.load_vector()  # static: loads as written, time functions not applied
     if f.norm() == 0.0:
         raise InputError(f"{model.case.source}: buckling needs [[loads]]: the factors multiply the applied load "
                          "(all loads are zero at t = 0)")

@@ -44,7 +44,7 @@ def _check_options(model: ReferenceModel) -> float:
 
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     scale = _check_options(model)
-    f = model.load_vector(0.0)
+    f = model.load_vector()  # static: loads as written, time functions not applied
     if progress:
         progress(f"prestressed: {model.n_dofs} DOFs, {len(model.constraint_vecs)} interface constraints, "
                  f"prestress_scale = {scale:g}")

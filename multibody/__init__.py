@@ -1,1 +1,30 @@
-"""Light floating-frame multibody integrator (reads modal data files; never imports DOLFINx)."""
+"""Light floating-frame multibody integrator (reads modal data files; never imports DOLFINx, PETSc or ufl).
+
+    from multibody import (System, GeneralizedAlpha, flexible_body, rigid_body, RevoluteJoint, ...)
+
+    panel = flexible_body("panel.h5", "p1", modes=10, damping=True)
+    sys = System([panel], gravity=(0, 0, -9.81))
+    sys.add_joint(RevoluteJoint("h0", sys.ground.marker("o"), panel.marker("hinge"), axis=(0, 1, 0)))
+    result = GeneralizedAlpha(sys, dt=1e-3, rho_inf=0.9).run(20.0)
+
+The equations and the code names: docs/multibody.md.
+"""
+from multibody.bodies import Body, Ground, Marker, MarkerDef, flexible_body, rigid_body
+from multibody.events import Event
+from multibody.forces import ForceElement, MarkerLoad, RotationalSpringDamper, SpringDamper
+from multibody.geometric_stiffness import GeometricStiffening
+from multibody.inertia import BodyInertia
+from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
+from multibody.joints import FixedJoint, Joint, PrismaticJoint, RevoluteJoint, SphericalJoint
+from multibody.monitor import ValidityMonitor, ValidityWarning
+from multibody.result import Counters, SimulationResult
+from multibody.state import State
+from multibody.system import System, rotation_about
+
+__all__ = [
+    "Body", "BodyInertia", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
+    "GeometricStiffening", "Ground", "Joint", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
+    "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
+    "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
+    "rotation_about",
+]

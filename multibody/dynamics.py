@@ -1,0 +1,182 @@
+"""Equations of motion of floating-frame bodies, evaluated for a group of bodies at once.
+
+Per body (docs/multibody.md has the derivation): configuration r (frame
+origin, inertial, m), p (unit quaternion, A = A(p) body -> inertial), q
+(modal coordinates); velocities w = (v = ṙ inertial, ω body frame, q̇).
+With S(q) = S₀ + C_t q, J(q) = I₀ + Σ q_j I1_j + Σ q_i q_j P_ij,
+H_j = ∂J/∂q_j = I1_j + Σ_k q_k (P_jk + P_kj) and M_ωq = −(C_r + Σ_j q_j G_j):
+
+    M(q, A) = [ m I      −A S̃        A C_t  ]
+              [ S̃ Aᵀ      J(q)       M_ωq   ]
+              [ C_tᵀAᵀ    M_ωqᵀ      M_qq   ]
+
+    h_v = A (ω̃ ω̃ S + 2 ω̃ C_t q̇)
+    h_ω = ω̃ J ω + J̇ ω + ω̃ M_ωq q̇,          J̇ ω = Σ_j q̇_j H_j ω
+    h_q,j = −½ ωᵀ H_j ω + 2 Σ_k ωᵀ G_jk q̇_k
+
+    M ẇ + h + K q + D q̇ = f_gravity + f_applied − Gᵀλ
+
+G_jk is block (j, k) of psi_tilde_m_psi (−∫ρ φ_j × φ_k, antisymmetric in
+j, k: the Coriolis force of the modes does no work). Gravity g (inertial):
+f_v = m g, f_ω = S × (Aᵀg), f_q = C_tᵀ Aᵀ g.
+
+A :class:`BodyGroup` holds bodies with the same number of modes and the same
+effects, stacked along a leading axis, so that one set of numpy calls serves
+all of them (a chain of equal panels costs about what one panel costs).
+The effect terms are the module-level functions ``damping_force`` and
+``gravity_force``: a group calls them only when the effect is on.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from multibody.rotations import cross as _cross
+from multibody.rotations import quaternion_to_matrix, skew
+
+
+def damping_force(D: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Structural damping D q̇ (nb, m) of modal damping matrices D (nb, m, m)."""
+    return (D @ qd[..., None])[..., 0]
+
+
+def gravity_force(mass: np.ndarray, S: np.ndarray, Ct: np.ndarray, A: np.ndarray, g: np.ndarray,
+                  out: np.ndarray) -> None:
+    """Subtract the generalized gravity force (v, ω, q parts) from ``out`` (nb, 6 + m)."""
+    gb = np.einsum("bji,j->bi", A, g)                     # Aᵀ g, body frame
+    out[:, 0:3] -= mass[:, None] * g
+    out[:, 3] -= S[:, 1] * gb[:, 2] - S[:, 2] * gb[:, 1]
+    out[:, 4] -= S[:, 2] * gb[:, 0] - S[:, 0] * gb[:, 2]
+    out[:, 5] -= S[:, 0] * gb[:, 1] - S[:, 1] * gb[:, 0]
+    if Ct.shape[2]:
+        out[:, 6:] -= (gb[:, None, :] @ Ct)[:, 0, :]
+
+
+class BodyGroup:
+    """Bodies with m modes each and the same effects; x and w blocks of the group are contiguous.
+
+    x block of body b: (r, p, q) = 7 + m numbers; w block: (v, ω, q̇) = 6 + m.
+    """
+
+    def __init__(self, bodies, x_offset: int, w_offset: int, gravity=None):
+        self.bodies = list(bodies)
+        nb = len(self.bodies)
+        m = self.bodies[0].n_modes
+        self.nb, self.m, self.n, self.nx = nb, m, 6 + m, 7 + m
+        self.x_slice = slice(x_offset, x_offset + nb * self.nx)
+        self.w_slice = slice(w_offset, w_offset + nb * self.n)
+        inv = [b.inertia for b in self.bodies]
+        st = lambda name: np.array([getattr(i, name) for i in inv], dtype=float)  # noqa: E731
+        self.mass = st("mass")
+        self.S0 = st("first_moment")
+        self.I0 = st("inertia")
+        self.Ct = st("translational_coupling").reshape(nb, 3, m)
+        self.Cr = st("rotational_coupling").reshape(nb, 3, m)
+        self.I1 = st("inertia_first_order").reshape(nb, m, 3, 3)
+        self.P = st("psi_tilde_m_psi_tilde").reshape(nb, 3 * m, 3 * m)
+        # G3[b, j, a, k] = psi_tilde_m_psi[b, 3j + a, k]; G2 its (m, 3m) view for Σ_j q_j G_j
+        self.G3 = st("psi_tilde_m_psi").reshape(nb, m, 3, m)
+        self.G2 = self.G3.reshape(nb, m, 3 * m)
+        self.Mqq = st("modal_mass").reshape(nb, m, m)
+        self.K = st("modal_stiffness").reshape(nb, m, m)
+        self.damped = bool(self.bodies[0].damping) and m > 0
+        self.D = st("modal_damping").reshape(nb, m, m) if self.damped else None
+        self.gravity = None if gravity is None else np.asarray(gravity, dtype=float)
+        self._Qk = np.zeros((nb, m, 3, 3))                  # kron(q, I₃) as (m, 3, 3) blocks
+        self._diag = np.arange(3)
+        self.M = np.zeros((nb, self.n, self.n))
+        for k in range(3):
+            self.M[:, k, k] = self.mass
+        if m:
+            self.M[:, 6:, 6:] = self.Mqq
+
+    def key(self):
+        return (self.m, self.damped)
+
+    # ------------------------------------------------------------ views
+    def x_blocks(self, x: np.ndarray) -> np.ndarray:
+        return x[self.x_slice].reshape(self.nb, self.nx)
+
+    def w_blocks(self, w: np.ndarray) -> np.ndarray:
+        return w[self.w_slice].reshape(self.nb, self.n)
+
+    # ------------------------------------------------------------ evaluation
+    def _mass(self, xb: np.ndarray):
+        """A, S, J-derivatives and M at the configuration blocks xb; fills self.M."""
+        m = self.m
+        A = quaternion_to_matrix(xb[:, 3:7])
+        M = self.M
+        H = Mwq = None
+        if m:
+            q = xb[:, 7:]
+            S = self.S0 + (self.Ct @ q[:, :, None])[:, :, 0]
+            self._Qk[:, :, self._diag, self._diag] = q[:, :, None]
+            Pq = (self.P @ self._Qk.reshape(self.nb, 3 * m, 3)).reshape(self.nb, m, 3, 3)
+            I1q = self.I1 + Pq
+            J = self.I0 + (q[:, None, :] @ I1q.reshape(self.nb, m, 9)).reshape(self.nb, 3, 3)
+            H = I1q + Pq.transpose(0, 1, 3, 2)
+            Mwq = -(self.Cr + (q[:, None, :] @ self.G2).reshape(self.nb, 3, m))
+            ACt = A @ self.Ct
+            M[:, 0:3, 6:] = ACt
+            M[:, 6:, 0:3] = ACt.transpose(0, 2, 1)
+            M[:, 3:6, 6:] = Mwq
+            M[:, 6:, 3:6] = Mwq.transpose(0, 2, 1)
+        else:
+            S = self.S0
+            J = self.I0
+        ASk = A @ skew(S)
+        M[:, 0:3, 3:6] = -ASk
+        M[:, 3:6, 0:3] = -ASk.transpose(0, 2, 1)
+        M[:, 3:6, 3:6] = J
+        return A, S, J, H, Mwq, M
+
+    def evaluate(self, x: np.ndarray, w: np.ndarray, wd: np.ndarray, res: np.ndarray):
+        """Write M ẇ + h + K q + D q̇ − f_gravity into res[w_slice]; return (A (nb, 3, 3), M (nb, n, n)).
+
+        M is this group's own array, overwritten by the next call.
+        """
+        xb = self.x_blocks(x)
+        wb = self.w_blocks(w)
+        out = res[self.w_slice].reshape(self.nb, self.n)
+        A, S, J, H, Mwq, M = self._mass(xb)
+        om = wb[:, 3:6]
+        out[:] = (M @ self.w_blocks(wd)[:, :, None])[:, :, 0]
+        # quadratic velocity terms
+        hw = _cross(om, (J @ om[:, :, None])[:, :, 0])
+        if self.m:
+            q = xb[:, 7:]
+            qd = wb[:, 6:]
+            cq = (self.Ct @ qd[:, :, None])[:, :, 0]
+            hv_b = _cross(om, _cross(om, S)) + 2.0 * _cross(om, cq)
+            Hw = (H @ om[:, None, :, None])[:, :, :, 0]                 # (nb, m, 3): H_j ω
+            hw += (qd[:, None, :] @ Hw)[:, 0, :]                         # J̇ ω
+            hw += _cross(om, (Mwq @ qd[:, :, None])[:, :, 0])
+            Gqd = (self.G3 @ qd[:, None, :, None])[:, :, :, 0]          # (nb, m, 3): Σ_k G_jk q̇_k
+            hq = np.einsum("bja,ba->bj", 2.0 * Gqd - 0.5 * Hw, om)
+            out[:, 0:3] += (A @ hv_b[:, :, None])[:, :, 0]
+            out[:, 6:] += hq + (self.K @ q[:, :, None])[:, :, 0]
+            if self.damped:
+                out[:, 6:] += damping_force(self.D, qd)
+        else:
+            out[:, 0:3] += (A @ _cross(om, _cross(om, S))[:, :, None])[:, :, 0]
+        out[:, 3:6] += hw
+        if self.gravity is not None:
+            gravity_force(self.mass, S, self.Ct, A, self.gravity, out)
+        return A, M
+
+    # ------------------------------------------------------------ quantities
+    def mass_matrices(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A (nb, 3, 3), M (nb, n, n)) at configuration x (copies)."""
+        A, _, _, _, _, M = self._mass(self.x_blocks(x))
+        return A, M.copy()
+
+    def momenta(self, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M w (nb, n), A): linear momentum (inertial), angular momentum about r (body frame), modal momenta."""
+        A, M = self.mass_matrices(x)
+        return (M @ self.w_blocks(w)[:, :, None])[:, :, 0], A
+
+    def first_moments(self, x: np.ndarray) -> np.ndarray:
+        """S(q) (nb, 3), body frame."""
+        xb = self.x_blocks(x)
+        if self.m:
+            return self.S0 + (self.Ct @ xb[:, 7:, None])[:, :, 0]
+        return self.S0.copy()

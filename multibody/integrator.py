@@ -1,0 +1,411 @@
+"""Lie-group generalised-α for the index-3 equations of a System, fixed step, modified Newton.
+
+The method (Arnold & Brüls 2007; Brüls, Cardona & Arnold 2012) on the group
+R³ × SO(3) × Rᵐ of every body, with ρ∞ in [0, 1]:
+
+    α_m = (2ρ∞ − 1)/(ρ∞ + 1),  α_f = ρ∞/(ρ∞ + 1),  γ = ½ + α_f − α_m,  β = ¼ (γ + ½)²
+
+    (1 − α_m) a_{n+1} + α_m a_n = (1 − α_f) ẇ_{n+1} + α_f ẇ_n
+    w_{n+1} = w_n + h (1 − γ) a_n + h γ a_{n+1}
+    x_{n+1} = x_n ∘ exp(h Δ_n),   Δ_n = w_n + h (½ − β) a_n + h β a_{n+1}
+
+(r + hΔ_v, p ⊗ exp(hΔ_ω), q + hΔ_q), with the equations of motion and
+g(x_{n+1}, t_{n+1}) = 0 at t_{n+1}. Second order; ρ∞ = 1 is the
+non-dissipative trapezoidal rule (energy of unforced undamped systems is
+conserved to O(h²) without drift), ρ∞ < 1 damps the highest frequencies.
+
+Newton unknowns ẇ_{n+1}, λ_{n+1}. With c_a = (1 − α_f)/(1 − α_m),
+c_w = hγc_a = ∂w/∂ẇ and c_x = h²βc_a = ∂x/∂ẇ the iteration matrix is
+
+    S = [ M + c_w (D + C_f) + c_x (K + K_geo + K_f)   Gᵀ ]      rows of g scaled by 1/c_x
+        [ G                                           0  ]
+
+(tangent operator of the rotation taken as I; gyroscopic, centrifugal and
+λ-derivative terms left out: they are O(h ω) and O(h² λ ∂G) relative to M).
+S is assembled from the blocks the residual evaluation computes anyway (no
+finite differences), factorised by dense LU (LAPACK getrf; the Newton
+system of a chain of tens of bodies is a few hundred unknowns, where dense
+LU beats sparse in Python), and kept across iterations and steps (modified
+Newton). It is refreshed when a step's contraction exceeds
+``refresh_contraction``, when the step size changes, after events, and when
+an iteration fails to converge with the old matrix; if it fails with a
+fresh one the step is rejected and halved.
+
+Convergence: the correction of the configuration, c_x δẇ, per DOF divided
+by its scale (the largest body size for translations, 1 rad, the modal
+amplitude of a body-sized deformation: System._newton_scales), in the max
+norm, with the contraction estimate θ/(1 − θ) ‖δ‖ ≤ ``tol``.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.linalg import lapack
+
+from meshes.errors import ConvergenceError, InputError, NumericalError
+from multibody.events import locate
+from multibody.result import Counters, SimulationResult
+from multibody.state import State
+
+
+def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
+    """(α_m, α_f, γ, β) of Chung & Hulbert's generalised-α for spectral radius ρ∞ at ωh → ∞."""
+    am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
+    af = rho_inf / (rho_inf + 1.0)
+    gamma = 0.5 + af - am
+    beta = 0.25 * (gamma + 0.5) ** 2
+    return am, af, gamma, beta
+
+
+class GeneralizedAlpha:
+    """Fixed-step integrator of a System (see the module docstring).
+
+    dt (s); rho_inf in [0, 1]; tol: Newton tolerance (relative to the scales above); max_iterations per
+    attempt; refresh_contraction: a step whose contraction θ exceeds it refreshes the matrix for the next;
+    max_halvings: how often a failed step may be halved; monitor: a ValidityMonitor or None; outputs:
+    {name: function(state) -> array}; output_every: record every N steps (and the last); record_energy:
+    energy history (system.energy) at the output steps; max_initial_gap: the largest joint gap (m) of the
+    initial configuration that is closed by projection (beyond it: InputError).
+    """
+
+    def __init__(self, system, dt: float, rho_inf: float = 0.9, *, tol: float = 1e-10, max_iterations: int = 8,
+                 refresh_contraction: float = 0.2, max_halvings: int = 8, monitor=None, outputs: dict | None = None,
+                 output_every: int = 1, record_energy: bool = False, max_initial_gap: float | None = None):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise InputError(f"integrator: dt = {dt!r}: give a positive step in s (e.g. 1e-3)")
+        if not (isinstance(rho_inf, (int, float)) and 0.0 <= rho_inf <= 1.0):
+            raise InputError(f"integrator: rho_inf = {rho_inf!r}: must lie in [0, 1] (1: no numerical damping)")
+        if not (tol > 0):
+            raise InputError(f"integrator: tol = {tol!r}: must be positive (e.g. 1e-10)")
+        if not (isinstance(output_every, int) and output_every >= 1):
+            raise InputError(f"integrator: output_every = {output_every!r}: give a whole number >= 1")
+        self.system = system
+        self.dt = float(dt)
+        self.rho_inf = float(rho_inf)
+        self.alpha_m, self.alpha_f, self.gamma, self.beta = generalized_alpha_parameters(self.rho_inf)
+        self.tol = float(tol)
+        self.max_iterations = int(max_iterations)
+        self.refresh_contraction = float(refresh_contraction)
+        self.max_halvings = int(max_halvings)
+        self.monitor = monitor
+        self.outputs = dict(outputs or {})
+        self.output_every = output_every
+        self.record_energy = bool(record_energy)
+        self.max_initial_gap = max_initial_gap
+        self.counters = Counters()
+        self._lu = None
+        self._lu_h = None
+        self._theta = 1.0
+        self._refresh = True
+        self.newton_constraint = 0.0
+
+    # ================================================================ set-up
+    def initialize(self, t0: float = 0.0) -> None:
+        """Assemble the system, close the joints, consistent accelerations at t0."""
+        sys = self.system
+        if not sys.assembled:
+            sys.assemble()
+        self.t = float(t0)
+        x, w = sys.x0.copy(), sys.w0.copy()
+        gap_limit = (1e-3 * sys.length_scale) if self.max_initial_gap is None else self.max_initial_gap
+        g0, _ = sys.constraints(self.t, x, with_jacobian=False)
+        self.initial_gap = float(np.abs(g0).max(initial=0.0))
+        if self.initial_gap > gap_limit:
+            worst = sys._worst_joint(g0)
+            raise InputError(f"initial configuration: joint '{worst}' is open by {self.initial_gap:.3g} (max |g|; "
+                             f"limit {gap_limit:.3g} m): place the bodies so that its markers coincide and its axes "
+                             "agree, or raise max_initial_gap to let the projection close it")
+        x, w, _ = sys.project(self.t, x, w)
+        self.x, self.w = x, w
+        self.wd, self.lam = sys.consistent_accelerations(self.t, x, w)
+        self.a = self.wd.copy()
+        self._allocate()
+        self._refresh = True
+
+    def _allocate(self) -> None:
+        sys = self.system
+        nw, nc = sys.n_w, sys.n_c
+        self._res = np.zeros(nw + nc)
+        self._G = np.zeros((nc, nw))
+        self._S = np.zeros((nw + nc, nw + nc))
+        self._xbuf = np.empty(sys.n_x)
+        self._state = State(sys, self.t, self.x, self.w, self.wd, self.lam)
+        self._scales = sys._newton_scales()
+        self._blocks = []
+        for g in sys.groups:
+            base = g.w_slice.start + np.arange(g.nb)[:, None] * g.n + np.arange(g.n)[None, :]
+            KD = None
+            if g.m:
+                KD = np.zeros((g.nb, g.n, g.n)), np.zeros((g.nb, g.n, g.n))
+                KD[0][:, 6:, 6:] = g.K
+                if g.damped:
+                    KD[1][:, 6:, 6:] = g.D
+            self._blocks.append((base[:, :, None], base[:, None, :], KD))
+        self._lu = None
+
+    # ================================================================ one step
+    def _iteration_matrix(self, t, state, M_list, kgeo, cw, cx) -> None:
+        sys = self.system
+        nw = sys.n_w
+        S = self._S
+        S[:] = 0.0
+        for (ri, ci, KD), M in zip(self._blocks, M_list):
+            blk = M.copy()
+            if KD is not None:
+                blk += cx * KD[0] + cw * KD[1]
+            S[ri, ci] = blk
+        for name, Kg in kgeo.items():
+            _, ws = sys.body_slices(name)
+            S[ws.start + 6: ws.stop, ws.start + 6: ws.stop] += cx * Kg
+        for f in sys.forces:
+            jac = getattr(f, "jacobian", None)
+            if jac is not None:
+                KC = jac(t, state)
+                if KC is not None:
+                    S[:nw, :nw] += cx * KC[0] + cw * KC[1]
+        S[:nw, nw:] = self._G.T
+        S[nw:, :nw] = self._G
+        lu, piv, info = lapack.dgetrf(S)
+        self.counters.jacobian_evaluations += 1
+        self.counters.factorizations += 1
+        if info > 0:
+            raise NumericalError(f"t = {t:.6g} s: the Newton iteration matrix is singular (pivot {info} of "
+                                 f"{S.shape[0]}): redundant joints (e.g. two hinges on one line: make one spherical) "
+                                 "or a body without mass or inertia")
+        self._lu, self._piv = lu, piv
+
+    def _newton(self, h: float, fresh: bool):
+        """One attempt at a step of size h from the current state; the new (x, w, ẇ, a, λ, θ) or None."""
+        sys = self.system
+        nw = sys.n_w
+        am, af, ga, be = self.alpha_m, self.alpha_f, self.gamma, self.beta
+        ca = (1.0 - af) / (1.0 - am)
+        base_a = (af * self.wd - am * self.a) / (1.0 - am)
+        cw, cx = h * ga * ca, h * h * be * ca
+        w_base = self.w + h * (1.0 - ga) * self.a + h * ga * base_a
+        d_base = h * self.w + h * h * (0.5 - be) * self.a + h * h * be * base_a
+        t1 = self.t + h
+        wd = self.wd.copy()
+        lam = self.lam.copy()
+        res, G = self._res, self._G
+        scales = self._scales
+        err_prev = None
+        theta_max = 0.0
+        c = self.counters
+        gmax = 0.0
+        for k in range(self.max_iterations):
+            x = sys.advance(self.x, d_base + cx * wd, out=self._xbuf)
+            w = w_base + cw * wd
+            state, M_list, kgeo = sys.evaluate(t1, x, w, wd, lam, res, G, state=self._state)
+            c.residual_evaluations += 1
+            if sys.n_c:
+                rc = res[nw:]
+                gmax = float(np.abs(rc).max())
+                rc /= cx
+            if fresh and k == 0:
+                self._iteration_matrix(t1, state, M_list, kgeo, cw, cx)
+                self._lu_h = h
+            delta, info = lapack.dgetrs(self._lu, self._piv, res)
+            c.newton_iterations += 1
+            wd -= delta[:nw]
+            lam -= delta[nw:]
+            err = float(np.max(np.abs(delta[:nw]) * cx / scales))
+            if not math.isfinite(err):
+                return None
+            if k == 0:
+                done = err <= self.tol
+            else:
+                theta = err / err_prev if err_prev > 0 else 0.0
+                theta_max = max(theta_max, theta)
+                if theta >= 1.0:
+                    return None
+                done = err * theta / (1.0 - theta) <= self.tol or err <= 1e-3 * self.tol
+            if done:
+                x = sys.advance(self.x, d_base + cx * wd)
+                w = w_base + cw * wd
+                a = base_a + ca * wd
+                self.newton_constraint = max(self.newton_constraint, gmax)
+                return x, w, wd, a, lam, theta_max
+            err_prev = err
+        return None
+
+    def _step(self, h: float) -> bool:
+        """Take one step of size h (refreshing the matrix once if needed); True if accepted."""
+        # a matrix built for another step size is refreshed (a round-off difference is not another size)
+        fresh = self._refresh or self._lu is None or abs(self._lu_h - h) > 1e-8 * h
+        out = self._newton(h, fresh)
+        if out is None and not fresh:
+            fresh = True
+            out = self._newton(h, True)
+        if out is None:
+            self._refresh = True
+            return False
+        self._prev = (self.t, self.x, self.w, self.wd, self.a, self.lam)
+        self.x, self.w, self.wd, self.a, self.lam, theta = out
+        self.t = self.t + h
+        self._refresh = theta > self.refresh_contraction
+        self.counters.steps += 1
+        return True
+
+    def _restore(self, prev) -> None:
+        self.t, self.x, self.w, self.wd, self.a, self.lam = prev
+
+    def accepted_state(self) -> State:
+        return State(self.system, self.t, self.x, self.w, self.wd, self.lam)
+
+    # ================================================================ events
+    def _check_events(self, values: list) -> tuple[list, bool]:
+        """After an accepted step: locate the earliest crossing, act; returns (new event values, stop)."""
+        sys = self.system
+        if not sys.events:
+            return values, False
+        state = self.accepted_state()
+        new = [float(e.function(self.t, state)) for e in sys.events]
+        crossed = [i for i, e in enumerate(sys.events) if e.crossed(values[i], new[i])]
+        if not crossed:
+            return new, False
+        prev = self._prev
+        h = self.t - prev[0]
+        best = None
+        for i in crossed:
+            ev = sys.events[i]
+
+            def f(tau, ev=ev):
+                self._restore(prev)
+                if not self._step(tau):
+                    raise ConvergenceError(f"event '{ev.name}': the step of {tau:.3g} s from t = {prev[0]:.6g} s "
+                                           "failed while locating it")
+                self.counters.event_trials += 1
+                self.counters.steps -= 1
+                return float(ev.function(self.t, self.accepted_state()))
+
+            tau, _ = locate(f, values[i], new[i], h, ev.time_tolerance)
+            if best is None or tau < best[0]:
+                best = (tau, i)
+        tau, i = best
+        self._restore(prev)
+        if not self._step(tau):
+            raise ConvergenceError(f"event '{sys.events[i].name}': the step to the event failed")
+        ev = sys.events[i]
+        state = self.accepted_state()
+        self.events.append((self.t, ev.name))
+        stop = ev.terminal
+        if ev.action is not None:
+            stop = (ev.action(self.t, state, sys) == "stop") or stop
+        changed = sys.refresh_constraints()
+        if changed or ev.impact:
+            x, w, _ = sys.project(self.t, self.x, self.w)
+            self.x, self.w = x, w
+        if changed:
+            self._allocate()
+        self.wd, self.lam = sys.consistent_accelerations(self.t, self.x, self.w)
+        self.a = self.wd.copy()
+        self._refresh = True
+        state = self.accepted_state()
+        return [float(e.function(self.t, state)) for e in sys.events], stop
+
+    # ================================================================ run
+    def run(self, t_end: float, t0: float = 0.0) -> SimulationResult:
+        """Integrate from t0 to t_end (rounded up to whole steps); the SimulationResult."""
+        if not (t_end > t0):
+            raise InputError(f"run: t_end = {t_end!r} must be after t0 = {t0!r}")
+        wall = time.perf_counter()
+        self.initialize(t0)
+        sys = self.system
+        self.events: list = []
+        n_steps = int(math.ceil((t_end - t0) / self.dt - 1e-9))
+        rec = _Recorder(self)
+        rec.record(self.accepted_state())
+        state = self.accepted_state()
+        ev_values = [float(e.function(self.t, state)) for e in sys.events]
+        success, message = True, f"reached t = {t0 + n_steps * self.dt:.6g} s"
+        monitor_every = self.monitor.every if self.monitor is not None else 0
+        try:
+            for n in range(1, n_steps + 1):
+                t_target = t0 + n * self.dt
+                stop = False
+                h_try = t_target - self.t
+                halvings = 0
+                while self.t < t_target - 1e-9 * self.dt:
+                    h = min(h_try, t_target - self.t)
+                    if not self._step(h):
+                        self.counters.rejected_steps += 1
+                        halvings += 1
+                        if halvings > self.max_halvings:
+                            raise ConvergenceError(
+                                f"t = {self.t:.6g} s: Newton did not converge even with the step halved "
+                                f"{self.max_halvings} times (h = {h:.3g} s, tol {self.tol:g}); reduce dt, check "
+                                "for a singular configuration or a force element without its jacobian")
+                        h_try = 0.5 * h
+                        continue
+                    if sys._tracked_angles:
+                        sys.update_angle_memory(self.accepted_state())
+                    ev_values, stop = self._check_events(ev_values)
+                    h_try = t_target - self.t
+                    if stop:
+                        break
+                if monitor_every and n % monitor_every == 0:
+                    self.monitor.check(self.accepted_state(), sys)
+                if n % self.output_every == 0 or n == n_steps or stop:
+                    rec.record(self.accepted_state())
+                if stop:
+                    message = f"stopped by event '{self.events[-1][1]}' at t = {self.t:.6g} s"
+                    break
+        except (ConvergenceError, NumericalError) as exc:
+            success, message = False, str(exc)
+            rec.record(self.accepted_state())
+        result = rec.result(success, message)
+        result.wall_time = time.perf_counter() - wall
+        if not success:
+            raise ConvergenceError(message)
+        return result
+
+
+class _Recorder:
+    """Histories at the output steps and the constraint checks there."""
+
+    def __init__(self, integ: GeneralizedAlpha):
+        self.integ = integ
+        self.t, self.x, self.w, self.lam = [], [], [], []
+        self.outputs = {k: [] for k in integ.outputs}
+        self.energy: dict = {}
+        self.max_g = 0.0
+        self.max_gw = 0.0
+
+    def record(self, state: State) -> None:
+        if self.t and self.t[-1] == state.t:
+            return
+        sys = self.integ.system
+        self.t.append(state.t)
+        self.x.append(state.x.copy())
+        self.w.append(state.w.copy())
+        self.lam.append(state.lam.copy())
+        for k, f in self.integ.outputs.items():
+            self.outputs[k].append(np.asarray(f(state), dtype=float))
+        if self.integ.record_energy:
+            for k, v in sys.energy(state).items():
+                self.energy.setdefault(k, []).append(v)
+        if sys.n_c:
+            g, G = sys.constraints(state.t, state.x)
+            gw = G @ state.w
+            if any(getattr(j, "rheonomic", False) for j in sys.active_joints):
+                gw += sys._constraint_rate(state.t, state.x)
+            self.max_g = max(self.max_g, float(np.abs(g).max()))
+            self.max_gw = max(self.max_gw, float(np.abs(gw).max()))
+
+    def result(self, success: bool, message: str) -> SimulationResult:
+        integ = self.integ
+        sys = integ.system
+        layout = {b.name: sys.body_slices(b) for b in sys.bodies}
+        mon = integ.monitor
+        return SimulationResult(
+            t=np.array(self.t), x=np.array(self.x), w=np.array(self.w), lam=self.lam,
+            outputs={k: np.array(v) for k, v in self.outputs.items()}, counters=integ.counters, dt=integ.dt,
+            rho_inf=integ.rho_inf, success=success, message=message,
+            energy={k: np.array(v) for k, v in self.energy.items()}, max_constraint=self.max_g,
+            max_velocity_constraint=self.max_gw, newton_constraint=integ.newton_constraint,
+            initial_gap=integ.initial_gap, events=list(integ.events),
+            warnings=list(mon.findings) if mon is not None else [],
+            monitor_maxima=dict(mon.maxima) if mon is not None else {}, layout=layout)

@@ -1,0 +1,214 @@
+"""Joints: holonomic constraints g(x, t) = 0 between two markers (a body and a body, or a body and the ground).
+
+Each side k = 1, 2 of a joint has a marker (position p_k, orientation Q_k,
+multibody.markers) and a constant joint frame R₀,k, so the joint frame is
+F_k = Q_k R₀,k with axes (x_k, y_k, z_k). Because the marker follows the
+interface's condensed motion, the joint frame moves with the local
+deformation. The frames are defined when the system is assembled (or when
+:meth:`Joint.define_frames` is called, e.g. by an event): both coincide with
+one inertial frame whose z axis is the joint ``axis``.
+
+==========  ====  ==========================================================
+joint       eqs   g
+==========  ====  ==========================================================
+spherical   3     p₂ − p₁
+revolute    5     p₂ − p₁;  z₁·x₂, z₁·y₂                (rotation about z)
+fixed       6     p₂ − p₁;  x₁·y₂, y₁·z₂, z₁·x₂
+prismatic   5     x₁·y₂, y₁·z₂, z₁·x₂;  d·x₁, d·y₁, d = p₂ − p₁  (sliding along z)
+==========  ====  ==========================================================
+
+Every equation is written as δg = a₁·δp₁ + b₁·δπ₁ + a₂·δp₂ + b₂·δπ₂ with δπ
+the inertial virtual rotation of a marker (δ(e·f) = (e × f)·(δπ_e − δπ_f)),
+so the constraint Jacobian of body side k is a_k Jp_k + b_k Jr_k and the
+reaction on side k at its marker is force −a_kᵀλ, moment −b_kᵀλ.
+
+A new joint type subclasses :class:`Joint`, sets ``n_equations`` and
+implements :meth:`Joint.equations` for one joint (or the vectorised
+:meth:`Joint.batch_equations` for speed); ``t`` lets it be rheonomic
+(prescribed motion).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from meshes.errors import InputError
+from multibody.bodies import Marker
+from multibody.rotations import cross, frame_with_axis
+
+
+class Joint:
+    """Base class: two markers, a joint frame on each side, ``active`` (switchable by events)."""
+
+    n_equations = 0
+    kind = "joint"
+    needs_axis = False
+
+    def __init__(self, name: str, marker1: Marker, marker2: Marker, axis=None):
+        if not isinstance(marker1, Marker) or not isinstance(marker2, Marker):
+            raise InputError(f"joint '{name}': give two markers (body.marker(NAME) or ground.marker(NAME, point))")
+        if marker1.body is None and marker2.body is None:
+            raise InputError(f"joint '{name}': both markers are on the ground ({marker1.label}, {marker2.label})")
+        if marker1.body is not None and marker1.body is marker2.body:
+            raise InputError(f"joint '{name}': both markers are on body '{marker1.body.name}'; a joint connects "
+                             "two bodies or a body and the ground")
+        if self.needs_axis:
+            if axis is None:
+                raise InputError(f"joint '{name}' ({self.kind}): give axis = (x, y, z), the joint axis in the "
+                                 "inertial frame at the initial configuration")
+            axis = np.asarray(axis, dtype=float).reshape(3)
+            if not np.linalg.norm(axis) > 0:
+                raise InputError(f"joint '{name}': axis {axis.tolist()} has zero length")
+        self.name = name
+        self.marker1, self.marker2 = marker1, marker2
+        self.axis = None if axis is None else np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        self.active = True
+        self.frame1 = np.eye(3)
+        self.frame2 = np.eye(3)
+        self.frames_defined = False
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r}, {self.marker1.label}, {self.marker2.label})"
+
+    @property
+    def markers(self):
+        return (self.marker1, self.marker2)
+
+    def define_frames(self, Q1: np.ndarray, Q2: np.ndarray) -> None:
+        """Joint frames from the markers' current orientations: both equal F (z = axis; F = Q₁ without axis)."""
+        F = frame_with_axis(self.axis) if self.axis is not None else np.asarray(Q1, dtype=float)
+        self.frame1 = np.asarray(Q1).T @ F
+        self.frame2 = np.asarray(Q2).T @ F
+        self.frames_defined = True
+
+    # ---------------------------------------------------------------- equations
+    def equations(self, t: float, p1, F1, p2, F2):
+        """One joint: g (ne,), a1, b1, a2, b2 (ne, 3) from positions p (3,) and joint frames F (3, 3)."""
+        raise NotImplementedError(f"{type(self).__name__}.equations")
+
+    @classmethod
+    def batch_equations(cls, joints, t: float, p1, F1, p2, F2):
+        """k joints of this class: g (k, ne), a1, b1, a2, b2 (k, ne, 3); p (k, 3), F (k, 3, 3)."""
+        k = len(joints)
+        ne = cls.n_equations
+        g = np.empty((k, ne))
+        a1, b1, a2, b2 = (np.empty((k, ne, 3)) for _ in range(4))
+        for i, j in enumerate(joints):
+            g[i], a1[i], b1[i], a2[i], b2[i] = j.equations(t, p1[i], F1[i], p2[i], F2[i])
+        return g, a1, b1, a2, b2
+
+    def reaction(self, lam: np.ndarray, a1, b1, a2, b2):
+        """Forces and moments (inertial, N and N·m) on side 1 and side 2 at their markers from multipliers λ (ne,)."""
+        return -(a1.T @ lam), -(b1.T @ lam), -(a2.T @ lam), -(b2.T @ lam)
+
+
+def _position_rows(k: int, ne: int):
+    a1 = np.zeros((k, ne, 3))
+    a2 = np.zeros((k, ne, 3))
+    for i in range(3):
+        a1[:, i, i] = -1.0
+        a2[:, i, i] = 1.0
+    return a1, a2
+
+
+def _dot_rows(F1, F2, pairs, g, b1, b2, row0: int) -> None:
+    """Rows e·f = 0 for (axis of F1, axis of F2) pairs: g = e·f, b1 = e × f, b2 = −b1."""
+    for r, (i, j) in enumerate(pairs):
+        e, f = F1[:, :, i], F2[:, :, j]
+        g[:, row0 + r] = np.einsum("ki,ki->k", e, f)
+        c = cross(e, f)
+        b1[:, row0 + r] = c
+        b2[:, row0 + r] = -c
+
+
+_LOCK3 = ((0, 1), (1, 2), (2, 0))
+
+
+class SphericalJoint(Joint):
+    """Ball joint: the markers coincide (3 equations)."""
+
+    n_equations = 3
+    kind = "spherical"
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k = len(joints)
+        a1, a2 = _position_rows(k, 3)
+        z = np.zeros((k, 3, 3))
+        return p2 - p1, a1, z, a2, z.copy()
+
+
+class RevoluteJoint(Joint):
+    """Hinge about ``axis`` (inertial at the initial configuration): 5 equations, rotation about z of the joint frame."""
+
+    n_equations = 5
+    kind = "revolute"
+    needs_axis = True
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k = len(joints)
+        g = np.empty((k, 5))
+        g[:, 0:3] = p2 - p1
+        a1, a2 = _position_rows(k, 5)
+        b1 = np.zeros((k, 5, 3))
+        b2 = np.zeros((k, 5, 3))
+        _dot_rows(F1, F2, ((2, 0), (2, 1)), g, b1, b2, 3)
+        return g, a1, b1, a2, b2
+
+    @staticmethod
+    def angle(F1: np.ndarray, F2: np.ndarray) -> float:
+        """Rotation of frame 2 about z₁ (rad, in (−π, π]): atan2(y₁·x₂, x₁·x₂)."""
+        return float(np.arctan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0]))
+
+
+class FixedJoint(Joint):
+    """Rigid connection: position and orientation locked (6 equations)."""
+
+    n_equations = 6
+    kind = "fixed"
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k = len(joints)
+        g = np.empty((k, 6))
+        g[:, 0:3] = p2 - p1
+        a1, a2 = _position_rows(k, 6)
+        b1 = np.zeros((k, 6, 3))
+        b2 = np.zeros((k, 6, 3))
+        _dot_rows(F1, F2, _LOCK3, g, b1, b2, 3)
+        return g, a1, b1, a2, b2
+
+
+class PrismaticJoint(Joint):
+    """Slider along ``axis`` (inertial at the initial configuration): orientation locked, d ⟂ x₁, y₁ (5 equations)."""
+
+    n_equations = 5
+    kind = "prismatic"
+    needs_axis = True
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k = len(joints)
+        g = np.empty((k, 5))
+        a1 = np.zeros((k, 5, 3))
+        a2 = np.zeros((k, 5, 3))
+        b1 = np.zeros((k, 5, 3))
+        b2 = np.zeros((k, 5, 3))
+        _dot_rows(F1, F2, _LOCK3, g, b1, b2, 0)
+        d = p2 - p1
+        for r, i in enumerate((0, 1)):
+            e = F1[:, :, i]
+            g[:, 3 + r] = np.einsum("ki,ki->k", d, e)
+            a1[:, 3 + r] = -e
+            a2[:, 3 + r] = e
+            b1[:, 3 + r] = cross(e, d)
+        return g, a1, b1, a2, b2
+
+    @staticmethod
+    def displacement(p1, F1, p2) -> float:
+        """Slide (m) of marker 2 along z₁ from marker 1."""
+        return float((np.asarray(p2) - np.asarray(p1)) @ F1[:, 2])
+
+
+JOINT_TYPES = {"spherical": SphericalJoint, "revolute": RevoluteJoint, "fixed": FixedJoint,
+               "prismatic": PrismaticJoint}

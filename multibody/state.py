@@ -1,0 +1,161 @@
+"""The state of a system at one time, as force elements, events and outputs see it.
+
+A :class:`State` wraps the global arrays x (configuration: per body r, p, q),
+w (velocities: per body v inertial, ω body frame, q̇), ẇ and λ with the
+kinematics the system computed for them. Arrays it hands out are views that
+stay valid while the state is current (a force element must not keep them);
+:meth:`State.copy` gives an independent one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """One body: r (3,) m, p (4,) quaternion, A (3, 3), q (m,), v (3,) m/s inertial, omega (3,) rad/s body frame,
+    qd (m,), w_columns (slice into w)."""
+
+    r: np.ndarray
+    p: np.ndarray
+    A: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    qd: np.ndarray
+    w_columns: slice
+
+    @property
+    def omega_inertial(self) -> np.ndarray:
+        return self.A @ self.omega
+
+
+@dataclass(frozen=True)
+class MarkerState:
+    """One marker: position (3,) m, orientation Q (3, 3) (marker axes -> inertial), velocity (3,) m/s,
+    angular_velocity (3,) rad/s (inertial), Jp, Jr (3, n_b) and columns (n_b,) of w (None on the ground)."""
+
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    Jp: np.ndarray | None
+    Jr: np.ndarray | None
+    columns: np.ndarray | None
+
+
+class State:
+    """x, w, ẇ, λ at time t with cached kinematics (system.State(t, x, w) makes one)."""
+
+    def __init__(self, system, t: float, x: np.ndarray, w: np.ndarray, wd: np.ndarray | None = None,
+                 lam: np.ndarray | None = None):
+        self.system = system
+        self.t = float(t)
+        self.x, self.w = x, w
+        self.wd = np.zeros_like(w) if wd is None else wd
+        self.lam = np.zeros(system.n_c) if lam is None else lam
+        self._A: list | None = None
+        self._mk: list | None = None
+        self._joint_cache: dict = {}
+
+    @property
+    def n_w(self) -> int:
+        return self.w.shape[0]
+
+    def copy(self) -> "State":
+        return State(self.system, self.t, self.x.copy(), self.w.copy(), self.wd.copy(), self.lam.copy())
+
+    # -------------------------------------------------------------- caches
+    def _set_kinematics(self, A_list, mk_list) -> None:
+        self._A, self._mk = A_list, mk_list
+        self._joint_cache = {}
+
+    def _ensure(self) -> None:
+        if self._A is None:
+            A_list, mk_list = self.system.kinematics(self.x, copy=True)
+            self._A, self._mk = A_list, mk_list
+
+    # -------------------------------------------------------------- bodies
+    def body(self, body) -> BodyState:
+        """The state of ``body`` (a Body or its name)."""
+        self._ensure()
+        sys = self.system
+        b = sys.body(body)
+        gi, i = sys.body_location[id(b)]
+        grp = sys.groups[gi]
+        xb = grp.x_blocks(self.x)[i]
+        wb = grp.w_blocks(self.w)[i]
+        w0 = grp.w_slice.start + i * grp.n
+        return BodyState(xb[0:3], xb[3:7], self._A[gi][i], xb[7:], wb[0:3], wb[3:6], wb[6:], slice(w0, w0 + grp.n))
+
+    # -------------------------------------------------------------- markers
+    def marker(self, marker) -> MarkerState:
+        """Position, orientation, velocities and Jacobians of a marker (registered with the system or not)."""
+        if marker.body is None:
+            z = np.zeros(3)
+            return MarkerState(marker.point, marker.orientation, z, z, None, None, None)
+        self._ensure()
+        sys = self.system
+        gi, k = sys.marker_location(marker)
+        if k is None:
+            p, Q, Jp, Jr = sys.single_marker(marker, self.x, self._A[gi])
+            p, Q, Jp, Jr = p[0], Q[0], Jp[0], Jr[0]
+            cols = sys.marker_columns(marker)
+        else:
+            p, Q, Jp, Jr = (a[k] for a in self._mk[gi])
+            cols = sys.groups[gi].markers.columns[k]
+        wb = self.w[cols]
+        return MarkerState(p, Q, Jp @ wb, Jr @ wb, Jp, Jr, cols)
+
+    def generalized_force(self, marker, force=None, torque=None, out: np.ndarray | None = None) -> np.ndarray:
+        """The generalized force (n_w,) of a force (N) and torque (N·m), inertial, applied at ``marker``."""
+        out = np.zeros(self.n_w) if out is None else out
+        if marker.body is None:
+            return out
+        ms = self.marker(marker)
+        if force is not None:
+            out[ms.columns] += np.asarray(force) @ ms.Jp
+        if torque is not None:
+            out[ms.columns] += np.asarray(torque) @ ms.Jr
+        return out
+
+    # -------------------------------------------------------------- joints
+    def joint_frames(self, joint):
+        """(p1, F1, p2, F2): marker positions and joint frames (inertial) of both sides."""
+        key = id(joint)
+        if key not in self._joint_cache:
+            m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
+            self._joint_cache[key] = (m1, m2, m1.orientation @ joint.frame1, m2.orientation @ joint.frame2)
+        m1, m2, F1, F2 = self._joint_cache[key]
+        return m1.position, F1, m2.position, F2
+
+    def joint_angle(self, joint) -> float:
+        """Rotation (rad) of a revolute joint's side 2 about its axis, continuous over the run (not wrapped)."""
+        _, F1, _, F2 = self.joint_frames(joint)
+        phi = np.arctan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0])
+        ref = self.system.angle_memory.get(id(joint))
+        if ref is None:
+            self.system.track_angle(joint, phi)
+        else:
+            phi += 2.0 * np.pi * np.round((ref - phi) / (2.0 * np.pi))
+        return float(phi)
+
+    def joint_angle_rate(self, joint) -> float:
+        """d/dt of joint_angle (rad/s): z₁·(ω₂ − ω₁), inertial angular velocities of the markers."""
+        m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
+        _, F1, _, _ = self.joint_frames(joint)
+        return float(F1[:, 2] @ (m2.angular_velocity - m1.angular_velocity))
+
+    def joint_axis_jacobian(self, joint):
+        """[(columns, row)] for side 1 and 2 with d(angle) = Σ row·δw[columns] (z₁ᵀ(Jr₂ δw₂ − Jr₁ δw₁))."""
+        m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
+        _, F1, _, _ = self.joint_frames(joint)
+        z = F1[:, 2]
+        out = []
+        if m1.Jr is not None:
+            out.append((m1.columns, -(z @ m1.Jr)))
+        if m2.Jr is not None:
+            out.append((m2.columns, z @ m2.Jr))
+        return out

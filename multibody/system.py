@@ -1,0 +1,649 @@
+"""A multibody system: bodies, joints, force elements, events, gravity; its layout and its equations.
+
+Formulation (docs/multibody.md): redundant coordinates — every body has its
+own floating frame (r, p) and modal coordinates q — with the joints as
+holonomic constraints g(x, t) = 0 and Lagrange multipliers λ. Trees and
+closed loops are the same thing here. The equations are the index-3 DAE
+
+    M(x) ẇ + h(x, w) + K q + D q̇ − f(t, x, w) + G(x)ᵀ λ = 0,     g(x, t) = 0,
+
+with G = ∂g/∂x in the velocity directions (δg = G δw). The system owns the
+layout: bodies of equal size and effects form a BodyGroup whose x and w
+blocks are contiguous; markers of a group are evaluated together; joints of
+one class between the same groups are evaluated together.
+
+Only effects that are switched on are evaluated: gravity (``gravity=None``:
+off), structural damping and geometric stiffening per body, flexibility per
+body (a body built with flexible=False has no modal coordinates).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from meshes.errors import ConvergenceError, InputError
+from multibody.bodies import Body, Ground, Marker
+from multibody.dynamics import BodyGroup
+from multibody.joints import Joint
+from multibody.markers import MarkerSet
+from multibody.rotations import matrix_to_quaternion, quaternion_exp, quaternion_multiply, quaternion_to_matrix
+from multibody.state import State
+
+
+class _JointBatch:
+    """Joints of one class between the same two groups (−1: ground)."""
+
+    def __init__(self, cls, joints, g1: int, g2: int):
+        self.cls, self.joints, self.g1, self.g2 = cls, list(joints), g1, g2
+        self.ne = cls.n_equations
+        self.k = len(self.joints)
+
+
+class System:
+    """Bodies, joints, force elements, events and gravity (m/s², inertial; None: off)."""
+
+    def __init__(self, bodies=(), joints=(), forces=(), events=(), gravity=None, ground: Ground | None = None):
+        self.ground = ground or Ground()
+        self.bodies: list[Body] = []
+        self.joints: list[Joint] = []
+        self.forces: list = []
+        self.events: list = []
+        self.gravity = None if gravity is None else np.asarray(gravity, dtype=float).reshape(3)
+        self._initial: dict = {}
+        self._outputs_markers: list[Marker] = []
+        self.angle_memory: dict = {}
+        self._tracked_angles: dict = {}
+        self.assembled = False
+        for b in bodies:
+            self.add_body(b)
+        for j in joints:
+            self.add_joint(j)
+        for f in forces:
+            self.add_force(f)
+        for e in events:
+            self.add_event(e)
+
+    # ================================================================ building
+    def add_body(self, body: Body) -> Body:
+        if not isinstance(body, Body):
+            raise InputError(f"add_body: {body!r} is not a Body (use rigid_body(...) or flexible_body(...))")
+        if any(b.name == body.name for b in self.bodies):
+            raise InputError(f"body name '{body.name}' is used twice; names must be unique")
+        self.bodies.append(body)
+        self.assembled = False
+        return body
+
+    def add_joint(self, joint: Joint) -> Joint:
+        if not isinstance(joint, Joint):
+            raise InputError(f"add_joint: {joint!r} is not a Joint")
+        if any(j.name == joint.name for j in self.joints):
+            raise InputError(f"joint name '{joint.name}' is used twice; names must be unique")
+        self.joints.append(joint)
+        self.assembled = False
+        return joint
+
+    def add_force(self, force):
+        if not (hasattr(force, "evaluate") and hasattr(force, "markers")):
+            raise InputError(f"add_force: {force!r} is not a force element (needs name, markers and "
+                             "evaluate(t, state); multibody/forces.py)")
+        self.forces.append(force)
+        self.assembled = False
+        return force
+
+    def add_event(self, event):
+        self.events.append(event)
+        return event
+
+    def add_output_marker(self, marker: Marker) -> Marker:
+        """Register a marker read by outputs, so its kinematics are computed with the others."""
+        self._outputs_markers.append(marker)
+        self.assembled = False
+        return marker
+
+    def body(self, body) -> Body:
+        if isinstance(body, Body):
+            if not any(b is body for b in self.bodies):
+                raise InputError(f"body '{body.name}' is not part of this system")
+            return body
+        for b in self.bodies:
+            if b.name == body:
+                return b
+        raise InputError(f"no body '{body}' (bodies: {', '.join(b.name for b in self.bodies) or 'none'})")
+
+    def set_initial(self, body, position=None, orientation=None, velocity=None, angular_velocity=None,
+                    q=None, qdot=None, angular_velocity_frame: str = "inertial") -> None:
+        """Initial state of a body (default: at rest at the origin, axes aligned, undeformed).
+
+        position (m), velocity (m/s): the frame origin, inertial; orientation: a rotation matrix (body -> inertial)
+        or a unit quaternion (p0, p1, p2, p3); angular_velocity (rad/s) in ``angular_velocity_frame``
+        ("inertial" or "body"); q, qdot: modal coordinates and rates (m,).
+        """
+        b = self.body(body)
+        if angular_velocity_frame not in ("inertial", "body"):
+            raise InputError(f"set_initial('{b.name}'): angular_velocity_frame = {angular_velocity_frame!r}: give "
+                             "\"inertial\" or \"body\"")
+        d = self._initial.setdefault(b.name, {})
+        for key, val in (("position", position), ("orientation", orientation), ("velocity", velocity),
+                         ("angular_velocity", angular_velocity), ("q", q), ("qdot", qdot)):
+            if val is not None:
+                d[key] = np.asarray(val, dtype=float)
+        d["angular_velocity_frame"] = angular_velocity_frame
+        self.assembled = False
+
+    # ================================================================ assembly
+    def assemble(self) -> None:
+        """Layout, groups, marker sets and joint batches; joint frames from the initial configuration."""
+        if not self.bodies:
+            raise InputError("the system has no bodies")
+        groups: "OrderedDict[tuple, list]" = OrderedDict()
+        for b in self.bodies:
+            groups.setdefault((b.n_modes, bool(b.damping)), []).append(b)
+        self.groups: list[BodyGroup] = []
+        self.body_location: dict = {}
+        xo = wo = 0
+        for key, bodies in groups.items():
+            g = BodyGroup(bodies, xo, wo, self.gravity)
+            for i, b in enumerate(bodies):
+                self.body_location[id(b)] = (len(self.groups), i)
+            self.groups.append(g)
+            xo, wo = g.x_slice.stop, g.w_slice.stop
+        self.n_x, self.n_w = xo, wo
+        self.kgeo_bodies = [b for b in self.bodies if b.geometric_stiffening is not None]
+        for j in self.joints:
+            for mk in j.markers:
+                self._check_marker(mk, f"joint '{j.name}'")
+        for f in self.forces:
+            for mk in f.markers:
+                self._check_marker(mk, f"force element '{getattr(f, 'name', f)}'")
+        # markers per group
+        per_group: list[list] = [[] for _ in self.groups]
+        seen = set()
+        for mk in [m for j in self.joints for m in j.markers] + [m for f in self.forces for m in f.markers] \
+                + self._outputs_markers:
+            if mk.body is None:
+                continue
+            key = (mk.body.name, mk.name)
+            if key in seen:
+                continue
+            seen.add(key)
+            per_group[self.body_location[id(mk.body)][0]].append(mk)
+        self._marker_index: dict = {}
+        for gi, (g, mks) in enumerate(zip(self.groups, per_group)):
+            g.markers = MarkerSet(g, mks)
+            for k, mk in enumerate(mks):
+                self._marker_index[(mk.body.name, mk.name)] = (gi, k)
+        self._scales = self._newton_scales()
+        self.x0, self.w0 = self._initial_arrays()
+        self._build_constraints()
+        state = State(self, 0.0, self.x0, self.w0)
+        for j in self.joints:
+            if not j.frames_defined:
+                j.define_frames(state.marker(j.marker1).orientation, state.marker(j.marker2).orientation)
+        self._refresh_batch_frames()
+        self.assembled = True
+        state = State(self, 0.0, self.x0, self.w0)
+        for f in self.forces:
+            init = getattr(f, "initialise", None)
+            if init is not None:
+                init(state)
+
+    def _check_marker(self, mk, where) -> None:
+        if not isinstance(mk, Marker):
+            raise InputError(f"{where}: {mk!r} is not a marker")
+        if mk.body is not None:
+            self.body(mk.body)
+            if mk.name not in mk.body.markers:
+                raise InputError(f"{where}: body '{mk.body.name}' has no marker '{mk.name}'")
+
+    def _build_constraints(self) -> None:
+        """Rows of the active joints and their batches (called again when an event switches a joint)."""
+        active = [j for j in self.joints if j.active]
+        self.active_joints = active
+        self.joint_rows: dict = {}
+        row = 0
+        for j in active:
+            self.joint_rows[id(j)] = np.arange(row, row + j.n_equations)
+            row += j.n_equations
+        self.n_c = row
+        batches: "OrderedDict[tuple, list]" = OrderedDict()
+        for j in active:
+            g1 = -1 if j.marker1.body is None else self.body_location[id(j.marker1.body)][0]
+            g2 = -1 if j.marker2.body is None else self.body_location[id(j.marker2.body)][0]
+            batches.setdefault((type(j), g1, g2), []).append(j)
+        self.batches = []
+        for (cls, g1, g2), js in batches.items():
+            bt = _JointBatch(cls, js, g1, g2)
+            bt.rows = np.array([self.joint_rows[id(j)] for j in js]).reshape(bt.k, bt.ne)
+            for side, gi, attr in ((1, g1, "marker1"), (2, g2, "marker2")):
+                mks = [getattr(j, attr) for j in js]
+                if gi < 0:
+                    setattr(bt, f"p{side}", np.array([m.point for m in mks]).reshape(bt.k, 3))
+                    setattr(bt, f"Q{side}", np.array([m.orientation for m in mks]).reshape(bt.k, 3, 3))
+                    setattr(bt, f"idx{side}", None)
+                    setattr(bt, f"cols{side}", None)
+                else:
+                    idx = np.array([self._marker_index[(m.body.name, m.name)][1] for m in mks], dtype=int)
+                    setattr(bt, f"idx{side}", idx)
+                    setattr(bt, f"cols{side}", self.groups[gi].markers.columns[idx])
+            self.batches.append(bt)
+        self._refresh_batch_frames()
+
+    def _refresh_batch_frames(self) -> None:
+        for bt in self.batches:
+            bt.R1 = np.array([j.frame1 for j in bt.joints]).reshape(bt.k, 3, 3)
+            bt.R2 = np.array([j.frame2 for j in bt.joints]).reshape(bt.k, 3, 3)
+
+    def refresh_constraints(self) -> bool:
+        """Rebuild the constraint rows if a joint was switched (joint.active) since; True if the set changed."""
+        active = [j for j in self.joints if j.active]
+        changed = [id(j) for j in active] != [id(j) for j in self.active_joints]
+        if changed:
+            self._build_constraints()
+        else:
+            self._refresh_batch_frames()
+        return changed
+
+    def _initial_arrays(self):
+        x = np.zeros(self.n_x)
+        w = np.zeros(self.n_w)
+        for b in self.bodies:
+            gi, i = self.body_location[id(b)]
+            g = self.groups[gi]
+            xb, wb = g.x_blocks(x)[i], g.w_blocks(w)[i]
+            d = self._initial.get(b.name, {})
+            xb[3] = 1.0
+            if "position" in d:
+                xb[0:3] = self._vec(d["position"], 3, b, "position")
+            if "orientation" in d:
+                o = d["orientation"]
+                if o.shape == (3, 3):
+                    if not (np.allclose(o.T @ o, np.eye(3), atol=1e-9) and np.linalg.det(o) > 0):
+                        raise InputError(f"set_initial('{b.name}'): orientation is not a rotation matrix")
+                    xb[3:7] = matrix_to_quaternion(o)
+                elif o.shape == (4,) and abs(np.linalg.norm(o) - 1.0) < 1e-9:
+                    xb[3:7] = o / np.linalg.norm(o)
+                else:
+                    raise InputError(f"set_initial('{b.name}'): orientation must be a 3 × 3 rotation matrix or a "
+                                     f"unit quaternion (p0, p1, p2, p3); got shape {o.shape}")
+            A = quaternion_to_matrix(xb[3:7])
+            if "velocity" in d:
+                wb[0:3] = self._vec(d["velocity"], 3, b, "velocity")
+            if "angular_velocity" in d:
+                om = self._vec(d["angular_velocity"], 3, b, "angular_velocity")
+                wb[3:6] = om if d.get("angular_velocity_frame") == "body" else A.T @ om
+            m = b.n_modes
+            if "q" in d:
+                xb[7:] = self._vec(d["q"], m, b, "q")
+            if "qdot" in d:
+                wb[6:] = self._vec(d["qdot"], m, b, "qdot")
+        return x, w
+
+    @staticmethod
+    def _vec(v, n, b, what):
+        v = np.asarray(v, dtype=float).reshape(-1)
+        if v.shape != (n,):
+            raise InputError(f"set_initial('{b.name}'): {what} has {v.size} values, the body needs {n}")
+        return v
+
+    def _newton_scales(self) -> np.ndarray:
+        """Per velocity DOF, the size of a configuration change the Newton tolerance is relative to.
+
+        Translations: the largest body size (m); rotations: 1 rad; modal coordinate j of body b:
+        size_b · sqrt(m_b / M_qq,jj) (the q of a deformation of the body's size).
+        """
+        L = max(b.size for b in self.bodies)
+        s = np.empty(self.n_w)
+        for g in self.groups:
+            sb = g.w_blocks(s)
+            sb[:, 0:3] = L
+            sb[:, 3:6] = 1.0
+            for i, b in enumerate(g.bodies):
+                if g.m:
+                    sb[i, 6:] = b.size * np.sqrt(b.inertia.mass / np.diag(b.inertia.modal_mass))
+        return s
+
+    @property
+    def length_scale(self) -> float:
+        return max(b.size for b in self.bodies)
+
+    # ================================================================ locations
+    def marker_location(self, marker):
+        gi = self.body_location[id(marker.body)][0]
+        return gi, self._marker_index.get((marker.body.name, marker.name), (gi, None))[1]
+
+    def single_marker(self, marker, x, A):
+        gi = self.body_location[id(marker.body)][0]
+        return MarkerSet(self.groups[gi], [marker]).evaluate(x, A)
+
+    def marker_columns(self, marker):
+        gi, i = self.body_location[id(marker.body)]
+        g = self.groups[gi]
+        return g.w_slice.start + i * g.n + np.arange(g.n)
+
+    def body_slices(self, body) -> tuple[slice, slice]:
+        """(x slice, w slice) of a body: x = (r, p, q), w = (v, ω, q̇)."""
+        gi, i = self.body_location[id(self.body(body))]
+        g = self.groups[gi]
+        x0 = g.x_slice.start + i * g.nx
+        w0 = g.w_slice.start + i * g.n
+        return slice(x0, x0 + g.nx), slice(w0, w0 + g.n)
+
+    # ================================================================ configuration
+    def advance(self, x: np.ndarray, dx: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """x ∘ exp(dx): r + dr, p ⊗ exp(dθ) (body-frame rotation increment), q + dq; dx in w layout."""
+        out = np.empty_like(x) if out is None else out
+        for g in self.groups:
+            xb, ob = g.x_blocks(x), g.x_blocks(out)
+            db = g.w_blocks(dx)
+            ob[:, 0:3] = xb[:, 0:3] + db[:, 0:3]
+            p = quaternion_multiply(xb[:, 3:7], quaternion_exp(db[:, 3:6]))
+            ob[:, 3:7] = p / np.sqrt(np.sum(p * p, axis=1))[:, None]
+            if g.m:
+                ob[:, 7:] = xb[:, 7:] + db[:, 6:]
+        return out
+
+    def kinematics(self, x: np.ndarray, copy: bool = False):
+        """Per group A (nb, 3, 3) and marker kinematics (p, Q, Jp, Jr) at x."""
+        A_list, mk_list = [], []
+        for g in self.groups:
+            A = quaternion_to_matrix(g.x_blocks(x)[:, 3:7])
+            A_list.append(A)
+            out = g.markers.evaluate(x, A) if len(g.markers) else None
+            if copy and out is not None:
+                out = tuple(a.copy() for a in out)
+            mk_list.append(out)
+        return A_list, mk_list
+
+    # ================================================================ equations
+    def evaluate(self, t: float, x, w, wd, lam, res: np.ndarray, G: np.ndarray, state: State | None = None,
+                 want_reactions: bool = False):
+        """Residual of the equations of motion and constraints at (t, x, w, ẇ, λ).
+
+        res (n_w + n_c,): res[:n_w] = M ẇ + h + K q + D q̇ − f + Gᵀλ, res[n_w:] = g(x, t).
+        G (n_c, n_w) is overwritten in its nonzero blocks (allocate it zero once).
+        Returns (state, [M per group], K_geo {body index: (m, m)}).
+        """
+        nw = self.n_w
+        rw = res[:nw]
+        A_list, M_list, mk_list = [], [], []
+        for g in self.groups:
+            A, M = g.evaluate(x, w, wd, rw)
+            A_list.append(A)
+            M_list.append(M)
+            mk_list.append(g.markers.evaluate(x, A) if len(g.markers) else None)
+        if state is None:
+            state = State(self, t, x, w, wd, lam)
+        else:
+            state.t, state.x, state.w, state.wd, state.lam = t, x, w, wd, lam
+        state._set_kinematics(A_list, mk_list)
+        for f in self.forces:
+            rw -= f.evaluate(t, state)
+        rc = res[nw:]
+        coeffs = [] if (want_reactions or self.kgeo_bodies) else None
+        for bt in self.batches:
+            P1, F1, J1 = self._side(bt, 1, mk_list)
+            P2, F2, J2 = self._side(bt, 2, mk_list)
+            g, a1, b1, a2, b2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
+            rc[bt.rows] = g
+            if J1 is not None:
+                G[bt.rows[:, :, None], bt.cols1[:, None, :]] = a1 @ J1[0] + b1 @ J1[1]
+            if J2 is not None:
+                G[bt.rows[:, :, None], bt.cols2[:, None, :]] = a2 @ J2[0] + b2 @ J2[1]
+            if coeffs is not None:
+                coeffs.append((bt, a1, b1, a2, b2))
+        if self.n_c:
+            rw += G.T @ lam
+        kgeo = {}
+        if self.kgeo_bodies:
+            kgeo = self._geometric_stiffening(t, state, lam, coeffs, A_list, rw)
+        self._last_coeffs = coeffs
+        return state, M_list, kgeo
+
+    def _side(self, bt, side, mk_list):
+        gi = bt.g1 if side == 1 else bt.g2
+        R = bt.R1 if side == 1 else bt.R2
+        if gi < 0:
+            return (bt.p1 if side == 1 else bt.p2), (bt.Q1 if side == 1 else bt.Q2) @ R, None
+        idx = bt.idx1 if side == 1 else bt.idx2
+        p, Q, Jp, Jr = mk_list[gi]
+        return p[idx], Q[idx] @ R, (Jp[idx], Jr[idx])
+
+
+    def constraints(self, t: float, x: np.ndarray, with_jacobian: bool = True):
+        """(g (n_c,), G (n_c, n_w)) at (t, x)."""
+        _, mk_list = self.kinematics(x)
+        g_all = np.zeros(self.n_c)
+        G = np.zeros((self.n_c, self.n_w))
+        for bt in self.batches:
+            P1, F1, J1 = self._side(bt, 1, mk_list)
+            P2, F2, J2 = self._side(bt, 2, mk_list)
+            g, a1, b1, a2, b2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
+            g_all[bt.rows] = g
+            if with_jacobian:
+                if J1 is not None:
+                    G[bt.rows[:, :, None], bt.cols1[:, None, :]] = a1 @ J1[0] + b1 @ J1[1]
+                if J2 is not None:
+                    G[bt.rows[:, :, None], bt.cols2[:, None, :]] = a2 @ J2[0] + b2 @ J2[1]
+        return g_all, G
+
+    def mass_matrix(self, x: np.ndarray) -> np.ndarray:
+        """Block-diagonal M (n_w, n_w) at x."""
+        M = np.zeros((self.n_w, self.n_w))
+        for g in self.groups:
+            _, Mg = g.mass_matrices(x)
+            for i in range(g.nb):
+                s = g.w_slice.start + i * g.n
+                M[s:s + g.n, s:s + g.n] = Mg[i]
+        return M
+
+    # ================================================================ reactions, geometric stiffening
+    def joint_reactions(self, state: State) -> dict:
+        """{joint name: (F1, M1, F2, M2)}: inertial force (N) and moment (N·m) on each side at its marker."""
+        res = np.zeros(self.n_w + self.n_c)
+        G = np.zeros((self.n_c, self.n_w))
+        self.evaluate(state.t, state.x, state.w, state.wd, state.lam, res, G, want_reactions=True)
+        return self._reactions_from(self._last_coeffs, state.lam)
+
+    def _reactions_from(self, coeffs, lam) -> dict:
+        out = {}
+        for bt, a1, b1, a2, b2 in coeffs:
+            L = lam[bt.rows]                                      # (k, ne)
+            F1 = -np.einsum("kei,ke->ki", a1, L)
+            M1 = -np.einsum("kei,ke->ki", b1, L)
+            F2 = -np.einsum("kei,ke->ki", a2, L)
+            M2 = -np.einsum("kei,ke->ki", b2, L)
+            for i, j in enumerate(bt.joints):
+                out[j.name] = (F1[i], M1[i], F2[i], M2[i])
+        return out
+
+    def interface_loads(self, state: State, coeffs=None) -> dict:
+        """{body name: {interface: (6,) F, M body frame}} from joint reactions and force elements' marker_loads."""
+        coeffs = self._last_coeffs if coeffs is None else coeffs
+        reac = self._reactions_from(coeffs, state.lam)
+        out: dict = {}
+
+        def add(mk, F, M):
+            if mk.body is None:
+                return
+            iface = mk.body.markers[mk.name].interface
+            if iface is None:
+                return
+            A = state.body(mk.body).A
+            d = out.setdefault(mk.body.name, {})
+            load = d.setdefault(iface, np.zeros(6))
+            load[0:3] += A.T @ F
+            load[3:6] += A.T @ M
+
+        for j in self.active_joints:
+            F1, M1, F2, M2 = reac[j.name]
+            add(j.marker1, F1, M1)
+            add(j.marker2, F2, M2)
+        for f in self.forces:
+            ml = getattr(f, "marker_loads", None)
+            if ml is not None:
+                for mk, F, M in ml(state.t, state):
+                    add(mk, F, M)
+        return out
+
+    def inertia_loads(self, body, state: State):
+        """(a₀, α, ω) body frame of a body: a₀ = Aᵀ(v̇ − g), α = ω̇, ω."""
+        bs = state.body(body)
+        _, ws = self.body_slices(body)
+        wd = state.wd[ws]
+        acc = wd[0:3] if self.gravity is None else wd[0:3] - self.gravity
+        return bs.A.T @ acc, wd[3:6].copy(), bs.omega.copy()
+
+    def _geometric_stiffening(self, t, state, lam, coeffs, A_list, rw) -> dict:
+        loads = self.interface_loads(state, coeffs)
+        out = {}
+        for b in self.kgeo_bodies:
+            a0, al, om = self.inertia_loads(b, state)
+            L = b.geometric_stiffening.loads(loads.get(b.name, {}), a0, al, om)
+            Kg = b.geometric_stiffening.matrix(L)
+            _, ws = self.body_slices(b)
+            bs = state.body(b)
+            rw[ws.start + 6: ws.stop] += Kg @ bs.q
+            out[b.name] = Kg
+        return out
+
+    # ================================================================ energy, momentum
+    def energy(self, state: State) -> dict:
+        """{kinetic, elastic, gravity, forces, total} (J) at a state."""
+        T = Ve = Vg = 0.0
+        for g in self.groups:
+            Mw, A = g.momenta(state.x, state.w)
+            wb = g.w_blocks(state.w)
+            T += 0.5 * float(np.sum(Mw * wb))
+            xb = g.x_blocks(state.x)
+            if g.m:
+                Ve += 0.5 * float(np.einsum("bi,bij,bj->", xb[:, 7:], g.K, xb[:, 7:]))
+            if self.gravity is not None:
+                S = g.first_moments(state.x)
+                pos = g.mass[:, None] * xb[:, 0:3] + (A @ S[:, :, None])[:, :, 0]
+                Vg -= float(np.sum(pos @ self.gravity))
+        Vf = 0.0
+        for f in self.forces:
+            pe = getattr(f, "potential_energy", None)
+            if pe is not None:
+                Vf += float(pe(state.t, state))
+        return {"kinetic": T, "elastic": Ve, "gravity": Vg, "forces": Vf, "total": T + Ve + Vg + Vf}
+
+    def momentum(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """(linear momentum (3,) kg·m/s, angular momentum about the inertial origin (3,) kg·m²/s)."""
+        P = np.zeros(3)
+        L = np.zeros(3)
+        for g in self.groups:
+            Mw, A = g.momenta(state.x, state.w)
+            r = g.x_blocks(state.x)[:, 0:3]
+            P += Mw[:, 0:3].sum(axis=0)
+            L += np.sum(np.cross(r, Mw[:, 0:3]) + (A @ Mw[:, 3:6, None])[:, :, 0], axis=0)
+        return P, L
+
+    # ================================================================ angles
+    def track_angle(self, joint, phi: float) -> None:
+        self.angle_memory[id(joint)] = float(phi)
+        self._tracked_angles[id(joint)] = joint
+
+    def update_angle_memory(self, state: State) -> None:
+        """After an accepted step: the unwrapped angles of tracked revolute joints become the references."""
+        for key, j in self._tracked_angles.items():
+            self.angle_memory[key] = state.joint_angle(j)
+
+    # ================================================================ consistent initial values
+    def project(self, t: float, x: np.ndarray, w: np.ndarray, tol: float = 1e-12, max_iterations: int = 20):
+        """Mass-weighted projection of x onto g(x, t) = 0 and of w onto G w + ∂g/∂t = 0; returns (x, w, gap).
+
+        gap: the largest |g| before the projection (m or dimensionless for direction rows).
+        """
+        if self.n_c == 0:
+            return x, w, 0.0
+        x = x.copy()
+        g, G = self.constraints(t, x)
+        gap = float(np.abs(g).max())
+        L = self.length_scale
+        for it in range(max_iterations):
+            if np.abs(g).max() <= tol * L:
+                break
+            dx = self._weighted_correction(x, G, -g)
+            x = self.advance(x, dx)
+            g, G = self.constraints(t, x)
+        else:
+            worst = self._worst_joint(g)
+            raise ConvergenceError(f"initial configuration: the joints cannot be closed (max |g| = "
+                                   f"{np.abs(g).max():.3g} after {max_iterations} projections, worst joint "
+                                   f"'{worst}'): check the marker positions and joint axes")
+        gt = self._constraint_rate(t, x)
+        w = w + self._weighted_correction(x, G, -(G @ w + gt))
+        return x, w, gap
+
+    def _weighted_correction(self, x, G, rhs):
+        """The δ of least M-norm with G δ = rhs (KKT system; M may be singular off the constraints' null space)."""
+        nw, nc = self.n_w, G.shape[0]
+        S = np.zeros((nw + nc, nw + nc))
+        S[:nw, :nw] = self.mass_matrix(x)
+        S[:nw, nw:] = G.T
+        S[nw:, :nw] = G
+        b = np.concatenate([np.zeros(nw), rhs])
+        try:
+            return np.linalg.solve(S, b)[:nw]
+        except np.linalg.LinAlgError:
+            return np.linalg.lstsq(S, b, rcond=None)[0][:nw]
+
+    def _worst_joint(self, g) -> str:
+        k = int(np.argmax(np.abs(g)))
+        for j in self.active_joints:
+            if k in self.joint_rows[id(j)]:
+                return j.name
+        return "?"
+
+    def _constraint_rate(self, t: float, x: np.ndarray) -> np.ndarray:
+        """∂g/∂t by a central difference (zero for scleronomic joints, which all built-in ones are)."""
+        eps = 1e-6 * max(1.0, abs(t))
+        return (self.constraints(t + eps, x, False)[0] - self.constraints(t - eps, x, False)[0]) / (2 * eps)
+
+    def constraint_acceleration_term(self, t: float, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """γ with d²g/dt² = G ẇ + γ: the second derivative of g along x ∘ exp(s w) at time t + s (central difference).
+
+        Used for the consistent initial accelerations only (not in the steps).
+        """
+        if self.n_c == 0:
+            return np.zeros(0)
+        vmax = float(np.max(np.abs(w) / self._scales, initial=0.0))
+        s = 1e-3 / max(vmax, 1.0)
+        gp = self.constraints(t + s, self.advance(x, s * w), False)[0]
+        gm = self.constraints(t - s, self.advance(x, -s * w), False)[0]
+        g0 = self.constraints(t, x, False)[0]
+        return (gp - 2.0 * g0 + gm) / (s * s)
+
+    def consistent_accelerations(self, t: float, x: np.ndarray, w: np.ndarray):
+        """(ẇ, λ) solving M ẇ + Gᵀλ = f − h, G ẇ = −γ at (t, x, w)."""
+        nw, nc = self.n_w, self.n_c
+        res = np.zeros(nw + nc)
+        G = np.zeros((nc, nw))
+        zero_wd = np.zeros(nw)
+        state, M_list, kgeo = self.evaluate(t, x, w, zero_wd, np.zeros(nc), res, G)
+        Mfull = self.mass_matrix(x)
+        S = np.zeros((nw + nc, nw + nc))
+        S[:nw, :nw] = Mfull
+        S[:nw, nw:] = G.T
+        S[nw:, :nw] = G
+        rhs = np.concatenate([-res[:nw], -self.constraint_acceleration_term(t, x, w)])
+        try:
+            sol = np.linalg.solve(S, rhs)
+        except np.linalg.LinAlgError:
+            raise InputError("consistent initial accelerations: the constraint Jacobian is rank deficient "
+                             "(redundant joints, e.g. two revolute joints on one hinge line, or a joint that "
+                             "locks what another already locks); use spherical joints for the redundant ones") from None
+        if not np.all(np.isfinite(sol)) or np.linalg.cond(S) > 1e14:
+            raise InputError("consistent initial accelerations: the constraint Jacobian is rank deficient "
+                             "(redundant joints); remove or relax the redundant constraints")
+        return sol[:nw], sol[nw:]
+
+
+def rotation_about(axis, angle: float) -> np.ndarray:
+    """Rotation matrix of ``angle`` (rad) about ``axis``."""
+    a = np.asarray(axis, dtype=float)
+    return quaternion_to_matrix(quaternion_exp(a / np.linalg.norm(a) * angle))
+
+

@@ -15,7 +15,9 @@ checks and messages), and adds what the reduction needs:
   "all-interfaces" | "none" | [names]``, ``omega0 = "half-first" | Hz``,
   ``omega_max_hz``) or the paper's model F (``recipe = "F"``, ``omega_a_hz``);
 * ``[options]``: ``mode_shapes``, ``stress_modes``, ``geometric_stiffness``,
-  ``damping = {type = "rayleigh", alpha, beta} | {type = "modal", ratio}``.
+  ``damping = {type = "rayleigh", alpha, beta} | {type = "modal", ratio}``,
+  ``second_order`` (model C: quadratic and cubic SVK stiffness tensors of the modes);
+  ``[modes] modal_derivatives = N`` adds the static modal derivatives of the first N eigenmodes.
 
 Everything is checked here, before any mesh or matrix exists; what needs the
 mesh (surface names) is checked by the pipeline before assembly. See
@@ -36,8 +38,9 @@ CARRIES = ("forces", "forces+moments")
 RECIPES = ("F",)
 DAMPING_TYPES = ("none", "rayleigh", "modal")
 TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "frame", "modes", "options")
-MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution")
-OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping")
+MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution",
+              "modal_derivatives")
+OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping", "second_order")
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,8 @@ class RecipeSpec:
     omega_a_hz:   upper frequency of interest ω_a/2π (recipe F)
     min_contribution: recipe F: also drop frm whose modal contribution at ω_a is below this
                   (reduction.deselection; 0.03 ≈ ω̄ > 6 ω_a)
+    modal_derivatives: explicit recipe: add the static modal derivatives θ_ij (i <= j) of the first
+                  N eigenmodes to the set (model C, reduction.modal_derivatives; 0: none)
     """
 
     recipe: str | None = None
@@ -62,6 +67,7 @@ class RecipeSpec:
     omega_max_hz: float | None = None
     omega_a_hz: float | None = None
     min_contribution: float | None = None
+    modal_derivatives: int = 0
 
 
 @dataclass(frozen=True)
@@ -88,6 +94,7 @@ class BodyFile:
     geometric_stiffness: bool = False
     damping: DampingSpec = field(default_factory=DampingSpec)
     text: str = field(default="", repr=False)   # the file as written (provenance)
+    second_order: bool = False       # model C: the quadratic and cubic SVK stiffness of the final modes
 
     def unit_loads(self, names=None) -> list[tuple[str, int]]:
         """(interface, component index 0..5 = Fx..Mz) of every carried unit load, in file order."""
@@ -188,8 +195,10 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
     stress_modes = _bool(src, "options.stress_modes", opts.get("stress_modes", False))
     kgeo = _bool(src, "options.geometric_stiffness", opts.get("geometric_stiffness", False))
     damping = _parse_damping(src, opts.get("damping", {"type": "none"}))
+    second_order = _bool(src, "options.second_order", opts.get("second_order", False))
     return BodyFile(src, str(raw.get("title", os.path.splitext(os.path.basename(src))[0])), case, carries,
-                    frame, frame_iface, recipe, mode_shapes, stress_modes, kgeo, damping, text)
+                    frame, frame_iface, recipe, mode_shapes, stress_modes, kgeo, damping, text,
+                    second_order=second_order)
 
 
 def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
@@ -229,6 +238,9 @@ def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
     omax = t.get("omega_max_hz")
     omax = None if omax is None else _number(src, "modes.omega_max_hz", omax, positive=True)
     if recipe == "F":
+        if "modal_derivatives" in t:
+            raise InputError(f"{src}: modes.modal_derivatives with recipe = \"F\": the recipe selects its own modes; "
+                             "drop recipe and give eigen = N, modal_derivatives = k (k <= N)")
         if "eigen" in t:
             raise InputError(f"{src}: modes.eigen with recipe = \"F\": the recipe takes every eigenmode up to "
                              "2·omega_a_hz; remove eigen (or drop recipe and give eigen = N)")
@@ -256,7 +268,11 @@ def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
     if eigen == 0 and omega0 == "half-first":
         raise InputError(f"{src}: modes.omega0 = \"half-first\" needs the first eigenfrequency: give eigen >= 1 "
                          "or omega0 in Hz")
-    return RecipeSpec(None, eigen, frm, omega0, omax, None)
+    md = t.get("modal_derivatives", 0)
+    if isinstance(md, bool) or not isinstance(md, int) or not 0 <= md <= eigen:
+        raise InputError(f"{src}: modes.modal_derivatives = {md!r}: must be a whole number from 0 to modes.eigen = "
+                         f"{eigen} (the derivatives θ_ij of the first N eigenmodes; N(N+1)/2 shapes)")
+    return RecipeSpec(None, eigen, frm, omega0, omax, None, modal_derivatives=md)
 
 
 def _parse_damping(src, d) -> DampingSpec:

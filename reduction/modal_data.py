@@ -58,6 +58,9 @@ OPTIONAL: dict[str, tuple] = {
     "/modes/shapes": ("3n", "m"),
     "/stress_modes/values": ("m", "c", 6),
     "/stress_modes/cell_centres": ("c", 3),
+    # model C (options.second_order): the quadratic and cubic SVK stiffness of the modes
+    "/second_order/k2": ("m", "m", "m"),
+    "/second_order/k3": ("m", "m", "m", "m"),
 }
 # Per interface <name>: Bᵀφ of every mode and the patch nodes (indices into /mesh/node_coordinates).
 INTERFACE_DATASETS: dict[str, tuple] = {"motion": (6, "m"), "nodes": ("k",), "weights": ("k",)}

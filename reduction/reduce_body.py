@@ -154,6 +154,12 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     else:
         modes = rigid_body_modes(M, coords, K=K) if not clamped else None
     timings["eigen"] = time.perf_counter() - t
+    md = None
+    if r.modal_derivatives:
+        t = time.perf_counter()
+        md = _modal_derivative_modes(model, K, M, modes.of_kind("eigen").subset(range(r.modal_derivatives)),
+                                     coords, constraints, clamped, say)
+        timings["modal_derivatives"] = time.perf_counter() - t
     dropped: list[Dropped] = []
     t = time.perf_counter()
     if r.frm:
@@ -174,6 +180,15 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
             dropped += out
     else:
         timings["frm"] = 0.0
+    if md is not None:
+        # After deselection: modal derivatives are stiff by nature (membrane, axial shapes), their ω̄ says
+        # nothing about their part in the quadratic response. Joined to the set by reduction.augment.
+        from reduction.augment import augment
+
+        t = time.perf_counter()
+        modes, out = augment(modes, md, K, M, progress=say)
+        dropped += out
+        timings["augment"] = time.perf_counter() - t
     modes = modes.subset([i for i, k in enumerate(modes.kinds) if k != "rigid"])
     if not len(modes):
         raise InputError(f"{bf.source}: no modes left after deselection (dropped: "
@@ -184,7 +199,19 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
                      + (f" (f1 = {first:.5g} Hz)" if r.omega0 == "half-first" else " Hz"))
         steps.append(f"orthogonalise and deselect: {sum(k == 'frm' for k in modes.kinds)} frm kept, "
                      f"{len(dropped)} dropped")
+    if md is not None:
+        steps.append(f"modal derivatives: {len(md)} of the first {r.modal_derivatives} eigenmodes, "
+                     f"{sum(k == 'modal_derivative' for k in modes.kinds)} kept (reduction.augment)")
     return modes, dropped, steps
+
+
+def _modal_derivative_modes(model, K, M, basis, coords, constraints, clamped, say) -> ModeSet:
+    """θ_ij of the basis eigenmodes (reduction.modal_derivatives): inertia relief (Buckens) or the frame's Cᵀθ = 0."""
+    from reduction.modal_derivatives import modal_derivatives
+    from reference.svk_expansion import QuadraticForce
+
+    return modal_derivatives(K, M, basis, QuadraticForce(model.eb), free=not clamped, coords=coords,
+                             constraints=constraints if clamped else (), progress=say)
 
 
 def _recipe_f(bf, K, M, loads, coords, constraints, say, timings):
@@ -287,6 +314,10 @@ def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, 
         t = time.perf_counter()
         _geometric_stiffness(bf, model, modes, ds, at, say)
         timings["geometric_stiffness"] = time.perf_counter() - t
+    if bf.second_order:
+        t = time.perf_counter()
+        _second_order(model, modes, inv, ds, at, comm, say)
+        timings["second_order"] = time.perf_counter() - t
     mh, hashed = mesh_hash(bf)
     cell_type = dfx.cell_name(eb.mesh)
     at["/"] = {"schema": SCHEMA, "title": bf.title, "body_file": os.path.abspath(bf.source), "frame": bf.frame,
@@ -304,6 +335,26 @@ def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, 
                          "consistency_json": _json(inv.consistency), "ranks": int(comm.size),
                          "frame_coupling": np.array(frame_coupling(inv))}
     return ds, at
+
+
+def _second_order(model, modes, inv, ds, at, comm, say):
+    """Model C: /second_order/k2 and k3 of the final modes (reduction.reduced_svk), same on every rank."""
+    from reduction.reduced_svk import reduced_svk
+    from reference.quadrature_gradients import QuadratureGradients
+
+    red = reduced_svk(QuadratureGradients(model.eb), modes.vectors, comm, progress=say)
+    k = np.asarray(inv.modal_stiffness, dtype=float)
+    # K1 of the SVK quadrature against /reduced/stiffness (the linear form's own rule): equal on
+    # straight-sided cells, the quadrature error of the linear part otherwise.
+    k1_difference = float(np.abs(red.k1 - k).max() / max(np.abs(k).max(), 1e-300))
+    ds["/second_order/k2"] = red.k2
+    ds["/second_order/k3"] = red.k3
+    at["/second_order"] = {
+        "meaning": "f_int(q) = K q + sum_ij k2[a,i,j] q_i q_j + sum_ijk k3[a,i,j,k] q_i q_j q_k (St. Venant-Kirchhoff, "
+                   "K = /reduced/stiffness); k2, k3 fully symmetric",
+        "unit": "k2: N per unit q^2 per unit modal coordinate; k3: per unit q^3 (units of /reduced/stiffness times 1/q, 1/q^2)",
+        "quadrature_degree": int(red.provenance["quadrature_degree"]),
+        "k1_relative_difference": k1_difference}
 
 
 def _geometric_stiffness(bf, model, modes, ds, at, say):

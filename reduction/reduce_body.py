@@ -352,7 +352,8 @@ def _second_order(model, modes, inv, ds, at, comm, say):
     at["/second_order"] = {
         "meaning": "f_int(q) = K q + sum_ij k2[a,i,j] q_i q_j + sum_ijk k3[a,i,j,k] q_i q_j q_k (St. Venant-Kirchhoff, "
                    "K = /reduced/stiffness); k2, k3 fully symmetric",
-        "unit": "k2: N per unit q^2 per unit modal coordinate; k3: per unit q^3 (units of /reduced/stiffness times 1/q, 1/q^2)",
+        "unit": "those of /reduced/stiffness per unit q (k2) and per unit q^2 (k3): mass-normalised modes "
+                "1/(s^2 kg^0.5 m) and 1/(s^2 kg m^2)",
         "quadrature_degree": int(red.provenance["quadrature_degree"]),
         "k1_relative_difference": k1_difference}
 

@@ -241,7 +241,7 @@ def quadrature_rule(mesh, degree: int) -> tuple[np.ndarray, np.ndarray]:
     """
     import basix
 
-    cell = basix.cell.string_to_type(cell_name(mesh))
+    cell = getattr(basix.CellType, cell_name(mesh))  # basix.cell.string_to_type is gone in 0.9
     points, weights = basix.make_quadrature(cell, int(degree))
     return np.asarray(points, dtype=np.float64), np.asarray(weights, dtype=np.float64)
 

@@ -148,7 +148,8 @@ def accumulate(chunks, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, floa
             k1 += flat_ce @ flat_e.T
             P = np.empty((npairs, len(ws), 6))
             for i in range(m):                                                  # pairs (i, i..m-1)
-                GtG = np.einsum("pka,jpkb->jpab", g[i], g[i:])                 # G_iᵀ G_j
+                gi, gj = g[i], g[i:]                                            # G_iᵀ G_j, 3 products
+                GtG = sum(gi[None, :, k, :, None] * gj[:, :, k, None, :] for k in range(3))
                 P[pair[i, i]:pair[i, i] + m - i] = _mandel(0.5 * (GtG + np.swapaxes(GtG, -1, -2)))
             flat_P = P.reshape(npairs, -1)
             t3 += flat_ce @ flat_P.T

@@ -193,25 +193,30 @@ def test_free_modal_derivatives_inertia_relief_symmetric_and_exact(body):
 
     dKs = [dK(j) for j in range(3)]
     mv, r, y = body.M.createVecLeft(), body.K.createVecLeft(), body.K.createVecLeft()
+    worst = dict.fromkeys(("second method", "symmetry", "R^T M theta", "relief equation"), 0.0)
     for n, (i, j) in enumerate(md.provenance["modal_derivatives"]["pairs"]):
         theta = md.vectors[n]
         rhs = B(em.vectors[i], em.vectors[j])
         rhs.scale(-2.0)
         dKs[j].mult(em.vectors[i], y)        # (∂K/∂q_j) φ_i, second method
         y.scale(-1.0)
-        assert _rel(y.getArray(), rhs.getArray()) < 1e-9
+        worst["second method"] = max(worst["second method"], _rel(y.getArray(), rhs.getArray()))
         dKs[i].mult(em.vectors[j], r)        # (∂K/∂q_i) φ_j: static derivatives are symmetric
         r.scale(-1.0)
-        assert _rel(r.getArray(), y.getArray()) < 1e-9
+        worst["symmetry"] = max(worst["symmetry"], _rel(r.getArray(), y.getArray()))
         body.M.mult(theta, mv)
-        assert np.abs(rigid.dot(mv)).max() < 1e-10 * math.sqrt(theta.dot(mv))   # Buckens: RᵀMθ = 0
+        worst["R^T M theta"] = max(worst["R^T M theta"],                          # Buckens: RᵀMθ = 0
+                                   np.abs(rigid.dot(mv)).max() / math.sqrt(theta.dot(mv)))
         # K θ = (I − M R Rᵀ) p: the inertia-relief equation
         coefficients = rigid.dot(rhs)
         for c, rv in zip(coefficients, rigid.vectors):
             body.M.mult(rv, mv)
             rhs.axpy(-c, mv)
         body.K.mult(theta, r)
-        assert _rel(r.getArray(), rhs.getArray()) < 1e-8
+        worst["relief equation"] = max(worst["relief equation"], _rel(r.getArray(), rhs.getArray()))
+    print("free modal derivatives:", worst)
+    assert worst["second method"] < 1e-9 and worst["symmetry"] < 1e-9
+    assert worst["R^T M theta"] < 1e-10 and worst["relief equation"] < 1e-8
 
 
 def test_augment_keeps_eigenmodes_spans_the_extras_and_drops_duplicates(body):
@@ -226,6 +231,7 @@ def test_augment_keeps_eigenmodes_spans_the_extras_and_drops_duplicates(body):
     assert len(dropped) == 1 and "dependent" in dropped[0].reason
     assert out.kinds.count("modal_derivative") == 3 and out.kinds.count("frm") == 3
     m_err, k_err = orthonormality_errors(out, body.K, body.M)
+    print(f"augment: max |ΦᵀMΦ − I| {m_err:.1e}, offdiag ΦᵀKΦ {k_err:.1e}")
     assert m_err < 1e-10 and k_err < 1e-10
     for i in range(9):                                    # rigid and eigen vectors passed through untouched
         assert out.vectors[i].equal(base.vectors[i])
@@ -236,7 +242,7 @@ def test_augment_keeps_eigenmodes_spans_the_extras_and_drops_duplicates(body):
         c = np.linalg.solve(G, out.dot(mv))
         left = out.combine(c)
         left.axpy(-1.0, v)
-        assert left.norm() < 1e-10 * v.norm()
+        assert left.norm() < 1e-10 * v.norm(), left.norm() / v.norm()
 
 
 def _bar_body(**extra_modes):

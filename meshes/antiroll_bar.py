@@ -76,10 +76,13 @@ DEFAULTS = {
     "crank_width": 0.10,        # m, outward (y) run of each crank
     "crank_rise": 0.08,         # m, rise (z) of each crank
     "arm_length": 0.28,         # m, rearward (x) run of each arm, corner of bend 2 to rod end
-    # Negative: the arms rise 50 mm to the rod ends. That lever (crank rise + arm rise = 0.13 m
+    # Negative: the arms rise 150 mm to the rod ends. That lever (crank rise + arm rise = 0.23 m
     # above the bar's axis) is what lets load case 3's "x at point 1" hold the bar's roll about
-    # y; with arms that drop, that case's linear tip rotation exceeded 1 rad at 1000 N.
-    "arm_drop": -0.05,          # m, drop (-z) of each arm over its length (negative: rises)
+    # y. Measured on load case 3 (1000 N): arms dropping 30 mm gave a linear tip rotation of
+    # 1.05 rad; rising 50 mm, a nonlinear path that lost stability at 490 N; rising 150 mm,
+    # a converged nonlinear solution (uz = -139 mm, rotation 0.45 rad) with model A 31 % and
+    # model B 6 % off it, the pattern of the paper's Table 2 (44 % and 4 %).
+    "arm_drop": -0.15,          # m, drop (-z) of each arm over its length (negative: rises)
     "seat_length": 0.04,        # m, length of every interface patch along the rod
     "material": "steel",
 }

@@ -88,7 +88,7 @@ def test_dimensions_change_the_points():
 @pytest.mark.parametrize("dims, message", [
     ({"bend_radius": 0.01}, r"`bend_radius` = 0.01 is below the diameter"),
     ({"bushing_spacing": 0.9}, r"`bushing_spacing` = 0.9: the bushing seats .* must lie on the straight central"),
-    ({"arm_length": 0.06}, r"left arm('s straight| is shorter)"),
+    ({"arm_length": 0.1, "arm_drop": 0.0}, r"left arm('s straight| is shorter)"),
     ({"diameter": -0.019}, r"`diameter` = -0.019: must be a positive length"),
     ({"lenght": 1.0}, r"unknown dimension\(s\) lenght"),
     ({"arm_drop": 0.5}, r"`arm_drop` = 0.5: must be smaller than `arm_length`"),

@@ -39,14 +39,12 @@ def damping_force(D: np.ndarray, qd: np.ndarray) -> np.ndarray:
     return (D @ qd[..., None])[..., 0]
 
 
-def gravity_force(mass: np.ndarray, S: np.ndarray, Ct: np.ndarray, A: np.ndarray, g: np.ndarray,
+def gravity_force(mg: np.ndarray, S: np.ndarray, Ct: np.ndarray, A: np.ndarray, g: np.ndarray,
                   out: np.ndarray) -> None:
-    """Subtract the generalized gravity force (v, ω, q parts) from ``out`` (nb, 6 + m)."""
-    gb = np.einsum("bji,j->bi", A, g)                     # Aᵀ g, body frame
-    out[:, 0:3] -= mass[:, None] * g
-    out[:, 3] -= S[:, 1] * gb[:, 2] - S[:, 2] * gb[:, 1]
-    out[:, 4] -= S[:, 2] * gb[:, 0] - S[:, 0] * gb[:, 2]
-    out[:, 5] -= S[:, 0] * gb[:, 1] - S[:, 1] * gb[:, 0]
+    """Subtract the generalized gravity force from ``out`` (nb, 6 + m): m g, S × Aᵀg, C_tᵀAᵀg; mg (nb, 3)."""
+    gb = g @ A                                            # Aᵀ g (body frame), (nb, 3)
+    out[:, 0:3] -= mg
+    out[:, 3:6] -= _cross(S, gb)
     if Ct.shape[2]:
         out[:, 6:] -= (gb[:, None, :] @ Ct)[:, 0, :]
 
@@ -81,8 +79,10 @@ class BodyGroup:
         self.damped = bool(self.bodies[0].damping) and m > 0
         self.D = st("modal_damping").reshape(nb, m, m) if self.damped else None
         self.gravity = None if gravity is None else np.asarray(gravity, dtype=float)
-        self._Qk = np.zeros((nb, m, 3, 3))                  # kron(q, I₃) as (m, 3, 3) blocks
-        self._diag = np.arange(3)
+        # P as (nb, 9m, m) with rows (j, a, c) and columns k: Σ_k q_k P_jk is one matmul
+        self._Pk = np.ascontiguousarray(self.P.reshape(nb, m, 3, m, 3).transpose(0, 1, 2, 4, 3)).reshape(nb, 9 * m, m)
+        self._mCr = -self.Cr
+        self._mg = None if self.gravity is None else self.mass[:, None] * self.gravity[None, :]
         self.M = np.zeros((nb, self.n, self.n))
         for k in range(3):
             self.M[:, k, k] = self.mass
@@ -101,20 +101,20 @@ class BodyGroup:
 
     # ------------------------------------------------------------ evaluation
     def _mass(self, xb: np.ndarray):
-        """A, S, J-derivatives and M at the configuration blocks xb; fills self.M."""
-        m = self.m
+        """A, S, J, H, M_ωq and M at the configuration blocks xb; fills self.M."""
+        nb, m = self.nb, self.m
         A = quaternion_to_matrix(xb[:, 3:7])
         M = self.M
         H = Mwq = None
         if m:
             q = xb[:, 7:]
-            S = self.S0 + (self.Ct @ q[:, :, None])[:, :, 0]
-            self._Qk[:, :, self._diag, self._diag] = q[:, :, None]
-            Pq = (self.P @ self._Qk.reshape(self.nb, 3 * m, 3)).reshape(self.nb, m, 3, 3)
+            qc = q[:, :, None]
+            S = self.S0 + (self.Ct @ qc)[:, :, 0]
+            Pq = (self._Pk @ qc).reshape(nb, m, 3, 3)                 # Σ_k q_k P_jk
             I1q = self.I1 + Pq
-            J = self.I0 + (q[:, None, :] @ I1q.reshape(self.nb, m, 9)).reshape(self.nb, 3, 3)
+            J = self.I0 + (q[:, None, :] @ I1q.reshape(nb, m, 9)).reshape(nb, 3, 3)
             H = I1q + Pq.transpose(0, 1, 3, 2)
-            Mwq = -(self.Cr + (q[:, None, :] @ self.G2).reshape(self.nb, 3, m))
+            Mwq = self._mCr - (q[:, None, :] @ self.G2).reshape(nb, 3, m)
             ACt = A @ self.Ct
             M[:, 0:3, 6:] = ACt
             M[:, 6:, 0:3] = ACt.transpose(0, 2, 1)
@@ -123,9 +123,9 @@ class BodyGroup:
         else:
             S = self.S0
             J = self.I0
-        ASk = A @ skew(S)
-        M[:, 0:3, 3:6] = -ASk
-        M[:, 3:6, 0:3] = -ASk.transpose(0, 2, 1)
+        ASk = A @ skew(-S)
+        M[:, 0:3, 3:6] = ASk
+        M[:, 3:6, 0:3] = ASk.transpose(0, 2, 1)
         M[:, 3:6, 3:6] = J
         return A, S, J, H, Mwq, M
 
@@ -134,33 +134,32 @@ class BodyGroup:
 
         M is this group's own array, overwritten by the next call.
         """
-        xb = self.x_blocks(x)
-        wb = self.w_blocks(w)
+        xb = x[self.x_slice].reshape(self.nb, self.nx)
+        wb = w[self.w_slice].reshape(self.nb, self.n)
         out = res[self.w_slice].reshape(self.nb, self.n)
         A, S, J, H, Mwq, M = self._mass(xb)
         om = wb[:, 3:6]
-        out[:] = (M @ self.w_blocks(wd)[:, :, None])[:, :, 0]
-        # quadratic velocity terms
-        hw = _cross(om, (J @ om[:, :, None])[:, :, 0])
+        out[:] = (M @ wd[self.w_slice].reshape(self.nb, self.n, 1))[:, :, 0]
+        Jw = (J @ om[:, :, None])[:, :, 0]
         if self.m:
-            q = xb[:, 7:]
             qd = wb[:, 6:]
-            cq = (self.Ct @ qd[:, :, None])[:, :, 0]
-            hv_b = _cross(om, _cross(om, S)) + 2.0 * _cross(om, cq)
+            qdc = qd[:, :, None]
+            # h_v = A ω × (ω × S + 2 C_t q̇); h_ω = ω × (J ω + M_ωq q̇) + Σ_j q̇_j H_j ω
+            hv_b = _cross(om, _cross(om, S) + 2.0 * (self.Ct @ qdc)[:, :, 0])
             Hw = (H @ om[:, None, :, None])[:, :, :, 0]                 # (nb, m, 3): H_j ω
-            hw += (qd[:, None, :] @ Hw)[:, 0, :]                         # J̇ ω
-            hw += _cross(om, (Mwq @ qd[:, :, None])[:, :, 0])
+            hw = _cross(om, Jw + (Mwq @ qdc)[:, :, 0]) + (qd[:, None, :] @ Hw)[:, 0, :]
             Gqd = (self.G3 @ qd[:, None, :, None])[:, :, :, 0]          # (nb, m, 3): Σ_k G_jk q̇_k
-            hq = np.einsum("bja,ba->bj", 2.0 * Gqd - 0.5 * Hw, om)
+            hq = ((2.0 * Gqd - 0.5 * Hw) @ om[:, :, None])[:, :, 0]
             out[:, 0:3] += (A @ hv_b[:, :, None])[:, :, 0]
-            out[:, 6:] += hq + (self.K @ q[:, :, None])[:, :, 0]
+            out[:, 3:6] += hw
+            out[:, 6:] += hq + (self.K @ xb[:, 7:, None])[:, :, 0]
             if self.damped:
                 out[:, 6:] += damping_force(self.D, qd)
         else:
             out[:, 0:3] += (A @ _cross(om, _cross(om, S))[:, :, None])[:, :, 0]
-        out[:, 3:6] += hw
+            out[:, 3:6] += _cross(om, Jw)
         if self.gravity is not None:
-            gravity_force(self.mass, S, self.Ct, A, self.gravity, out)
+            gravity_force(self._mg, S, self.Ct, A, self.gravity, out)
         return A, M
 
     # ------------------------------------------------------------ quantities

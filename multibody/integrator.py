@@ -71,7 +71,7 @@ class GeneralizedAlpha:
     """
 
     def __init__(self, system, dt: float, rho_inf: float = 0.9, *, tol: float = 1e-10, max_iterations: int = 8,
-                 refresh_contraction: float = 0.2, max_halvings: int = 8, monitor=None, outputs: dict | None = None,
+                 refresh_contraction: float = 0.02, max_halvings: int = 8, monitor=None, outputs: dict | None = None,
                  output_every: int = 1, record_energy: bool = False, max_initial_gap: float | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise InputError(f"integrator: dt = {dt!r}: give a positive step in s (e.g. 1e-3)")
@@ -97,7 +97,6 @@ class GeneralizedAlpha:
         self.counters = Counters()
         self._lu = None
         self._lu_h = None
-        self._theta = 1.0
         self._refresh = True
         self.newton_constraint = 0.0
 
@@ -123,6 +122,7 @@ class GeneralizedAlpha:
         self.a = self.wd.copy()
         self._allocate()
         self._refresh = True
+        self._last = None
 
     def _allocate(self) -> None:
         sys = self.system
@@ -187,8 +187,13 @@ class GeneralizedAlpha:
         w_base = self.w + h * (1.0 - ga) * self.a + h * ga * base_a
         d_base = h * self.w + h * h * (0.5 - be) * self.a + h * h * be * base_a
         t1 = self.t + h
-        wd = self.wd.copy()
-        lam = self.lam.copy()
+        # predictor: linear extrapolation of ẇ and λ over the last step (constant after a restart)
+        if self._last is not None and abs(self._last[0] - h) <= 1e-8 * h:
+            wd = 2.0 * self.wd - self._last[1]
+            lam = 2.0 * self.lam - self._last[2]
+        else:
+            wd = self.wd.copy()
+            lam = self.lam.copy()
         res, G = self._res, self._G
         scales = self._scales
         err_prev = None
@@ -215,6 +220,8 @@ class GeneralizedAlpha:
             if not math.isfinite(err):
                 return None
             if k == 0:
+                # without a contraction measured on this iterate, only a first correction below the
+                # tolerance is accepted (the next one would be smaller still for any convergent iteration)
                 done = err <= self.tol
             else:
                 theta = err / err_prev if err_prev > 0 else 0.0
@@ -243,6 +250,8 @@ class GeneralizedAlpha:
             self._refresh = True
             return False
         self._prev = (self.t, self.x, self.w, self.wd, self.a, self.lam)
+        self._prev_last = self._last
+        self._last = (h, self.wd, self.lam)
         self.x, self.w, self.wd, self.a, self.lam, theta = out
         self.t = self.t + h
         self._refresh = theta > self.refresh_contraction
@@ -251,6 +260,7 @@ class GeneralizedAlpha:
 
     def _restore(self, prev) -> None:
         self.t, self.x, self.w, self.wd, self.a, self.lam = prev
+        self._last = self._prev_last
 
     def accepted_state(self) -> State:
         return State(self.system, self.t, self.x, self.w, self.wd, self.lam)
@@ -303,6 +313,7 @@ class GeneralizedAlpha:
         self.wd, self.lam = sys.consistent_accelerations(self.t, self.x, self.w)
         self.a = self.wd.copy()
         self._refresh = True
+        self._last = None
         state = self.accepted_state()
         return [float(e.function(self.t, state)) for e in sys.events], stop
 

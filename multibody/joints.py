@@ -18,14 +18,15 @@ prismatic   5     x₁·y₂, y₁·z₂, z₁·x₂;  d·x₁, d·y₁, d = p�
 ==========  ====  ==========================================================
 
 Every equation is written as δg = a₁·δp₁ + b₁·δπ₁ + a₂·δp₂ + b₂·δπ₂ with δπ
-the inertial virtual rotation of a marker (δ(e·f) = (e × f)·(δπ_e − δπ_f)),
-so the constraint Jacobian of body side k is a_k Jp_k + b_k Jr_k and the
-reaction on side k at its marker is force −a_kᵀλ, moment −b_kᵀλ.
+the inertial virtual rotation of a marker (δ(e·f) = (e × f)·(δπ_e − δπ_f));
+a joint returns the coefficients c_k = [a_k, b_k] (ne × 6) of each side, so
+the constraint Jacobian of side k is c_k [Jp_k; Jr_k] and the reaction on
+side k at its marker is force −a_kᵀλ, moment −b_kᵀλ.
 
 A new joint type subclasses :class:`Joint`, sets ``n_equations`` and
 implements :meth:`Joint.equations` for one joint (or the vectorised
 :meth:`Joint.batch_equations` for speed); ``t`` lets it be rheonomic
-(prescribed motion).
+(prescribed motion; set ``rheonomic = True``).
 """
 from __future__ import annotations
 
@@ -42,6 +43,7 @@ class Joint:
     n_equations = 0
     kind = "joint"
     needs_axis = False
+    rheonomic = False
 
     def __init__(self, name: str, marker1: Marker, marker2: Marker, axis=None):
         if not isinstance(marker1, Marker) or not isinstance(marker2, Marker):
@@ -82,42 +84,52 @@ class Joint:
 
     # ---------------------------------------------------------------- equations
     def equations(self, t: float, p1, F1, p2, F2):
-        """One joint: g (ne,), a1, b1, a2, b2 (ne, 3) from positions p (3,) and joint frames F (3, 3)."""
+        """One joint: g (ne,), c1, c2 (ne, 6) from positions p (3,) and joint frames F (3, 3) of both sides."""
         raise NotImplementedError(f"{type(self).__name__}.equations")
 
     @classmethod
     def batch_equations(cls, joints, t: float, p1, F1, p2, F2):
-        """k joints of this class: g (k, ne), a1, b1, a2, b2 (k, ne, 3); p (k, 3), F (k, 3, 3)."""
+        """k joints of this class: g (k, ne), c1, c2 (k, ne, 6); p (k, 3), F (k, 3, 3)."""
         k = len(joints)
         ne = cls.n_equations
         g = np.empty((k, ne))
-        a1, b1, a2, b2 = (np.empty((k, ne, 3)) for _ in range(4))
+        c1, c2 = np.empty((k, ne, 6)), np.empty((k, ne, 6))
         for i, j in enumerate(joints):
-            g[i], a1[i], b1[i], a2[i], b2[i] = j.equations(t, p1[i], F1[i], p2[i], F2[i])
-        return g, a1, b1, a2, b2
+            g[i], c1[i], c2[i] = j.equations(t, p1[i], F1[i], p2[i], F2[i])
+        return g, c1, c2
 
-    def reaction(self, lam: np.ndarray, a1, b1, a2, b2):
-        """Forces and moments (inertial, N and N·m) on side 1 and side 2 at their markers from multipliers λ (ne,)."""
-        return -(a1.T @ lam), -(b1.T @ lam), -(a2.T @ lam), -(b2.T @ lam)
-
-
-def _position_rows(k: int, ne: int):
-    a1 = np.zeros((k, ne, 3))
-    a2 = np.zeros((k, ne, 3))
-    for i in range(3):
-        a1[:, i, i] = -1.0
-        a2[:, i, i] = 1.0
-    return a1, a2
+    @staticmethod
+    def reaction(lam: np.ndarray, c1, c2):
+        """(F1, M1, F2, M2): force (N) and moment (N·m), inertial, on each side at its marker from λ (ne,)."""
+        r1, r2 = -(c1.T @ lam), -(c2.T @ lam)
+        return r1[0:3], r1[3:6], r2[0:3], r2[3:6]
 
 
-def _dot_rows(F1, F2, pairs, g, b1, b2, row0: int) -> None:
+_ROWS: dict = {}
+
+
+def _rows(k: int, ne: int, n_position: int):
+    """Fresh coefficient arrays c1, c2 (k, ne, 6) with the position rows −I / +I in the first n_position rows."""
+    key = (k, ne, n_position)
+    if key not in _ROWS:
+        c1 = np.zeros((k, ne, 6))
+        c2 = np.zeros((k, ne, 6))
+        for i in range(n_position):
+            c1[:, i, i] = -1.0
+            c2[:, i, i] = 1.0
+        _ROWS[key] = (c1, c2)
+    c1, c2 = _ROWS[key]
+    return c1.copy(), c2.copy()
+
+
+def _dot_rows(F1, F2, pairs, g, c1, c2, row0: int) -> None:
     """Rows e·f = 0 for (axis of F1, axis of F2) pairs: g = e·f, b1 = e × f, b2 = −b1."""
     for r, (i, j) in enumerate(pairs):
         e, f = F1[:, :, i], F2[:, :, j]
         g[:, row0 + r] = np.einsum("ki,ki->k", e, f)
         c = cross(e, f)
-        b1[:, row0 + r] = c
-        b2[:, row0 + r] = -c
+        c1[:, row0 + r, 3:6] = c
+        c2[:, row0 + r, 3:6] = -c
 
 
 _LOCK3 = ((0, 1), (1, 2), (2, 0))
@@ -131,10 +143,8 @@ class SphericalJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
-        k = len(joints)
-        a1, a2 = _position_rows(k, 3)
-        z = np.zeros((k, 3, 3))
-        return p2 - p1, a1, z, a2, z.copy()
+        c1, c2 = _rows(len(joints), 3, 3)
+        return p2 - p1, c1, c2
 
 
 class RevoluteJoint(Joint):
@@ -149,11 +159,9 @@ class RevoluteJoint(Joint):
         k = len(joints)
         g = np.empty((k, 5))
         g[:, 0:3] = p2 - p1
-        a1, a2 = _position_rows(k, 5)
-        b1 = np.zeros((k, 5, 3))
-        b2 = np.zeros((k, 5, 3))
-        _dot_rows(F1, F2, ((2, 0), (2, 1)), g, b1, b2, 3)
-        return g, a1, b1, a2, b2
+        c1, c2 = _rows(k, 5, 3)
+        _dot_rows(F1, F2, ((2, 0), (2, 1)), g, c1, c2, 3)
+        return g, c1, c2
 
     @staticmethod
     def angle(F1: np.ndarray, F2: np.ndarray) -> float:
@@ -172,11 +180,9 @@ class FixedJoint(Joint):
         k = len(joints)
         g = np.empty((k, 6))
         g[:, 0:3] = p2 - p1
-        a1, a2 = _position_rows(k, 6)
-        b1 = np.zeros((k, 6, 3))
-        b2 = np.zeros((k, 6, 3))
-        _dot_rows(F1, F2, _LOCK3, g, b1, b2, 3)
-        return g, a1, b1, a2, b2
+        c1, c2 = _rows(k, 6, 3)
+        _dot_rows(F1, F2, _LOCK3, g, c1, c2, 3)
+        return g, c1, c2
 
 
 class PrismaticJoint(Joint):
@@ -190,19 +196,16 @@ class PrismaticJoint(Joint):
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
         k = len(joints)
         g = np.empty((k, 5))
-        a1 = np.zeros((k, 5, 3))
-        a2 = np.zeros((k, 5, 3))
-        b1 = np.zeros((k, 5, 3))
-        b2 = np.zeros((k, 5, 3))
-        _dot_rows(F1, F2, _LOCK3, g, b1, b2, 0)
+        c1, c2 = _rows(k, 5, 0)
+        _dot_rows(F1, F2, _LOCK3, g, c1, c2, 0)
         d = p2 - p1
         for r, i in enumerate((0, 1)):
             e = F1[:, :, i]
             g[:, 3 + r] = np.einsum("ki,ki->k", d, e)
-            a1[:, 3 + r] = -e
-            a2[:, 3 + r] = e
-            b1[:, 3 + r] = cross(e, d)
-        return g, a1, b1, a2, b2
+            c1[:, 3 + r, 0:3] = -e
+            c2[:, 3 + r, 0:3] = e
+            c1[:, 3 + r, 3:6] = cross(e, d)
+        return g, c1, c2
 
     @staticmethod
     def displacement(p1, F1, p2) -> float:

@@ -9,6 +9,8 @@ For a marker on body b with reference point x_P and modal motion (U; Θ)
     ṗ   = Jp w_b,  Jp = [ I,  −A s̃,  A U ]          (3 × (6 + m))
     ω_P = Jr w_b,  Jr = [ 0,   A,    A T(Θq) Θ ]    (inertial angular velocity)
 
+stored together as J = [Jp; Jr] (6 × (6 + m)).
+
 T is the spatial tangent of the rotation vector (rotations.rotation_and_tangent).
 A joint frame is Q R₀ with a constant R₀ of the joint side.
 """
@@ -37,10 +39,11 @@ class MarkerSet:
         self.Th = np.ascontiguousarray(mot[:, 3:6, :])
         self.deforming = bool(m and np.any(mot))
         self.rotating = bool(m and np.any(self.Th))
-        self.Jp = np.zeros((k, 3, n))
-        self.Jr = np.zeros((k, 3, n))
+        self.J = np.zeros((k, 6, n))
+        self.Jp = self.J[:, 0:3]
+        self.Jr = self.J[:, 3:6]
         for i in range(3):
-            self.Jp[:, i, i] = 1.0
+            self.J[:, i, i] = 1.0
         # global w columns of each marker's body
         w0 = group.w_slice.start
         self.columns = w0 + self.body[:, None] * n + np.arange(n)[None, :]
@@ -49,29 +52,26 @@ class MarkerSet:
         return len(self.markers)
 
     def evaluate(self, x: np.ndarray, A: np.ndarray):
-        """(p (k, 3), Q (k, 3, 3), Jp (k, 3, n), Jr (k, 3, n)) at configuration x with the group's A (nb, 3, 3).
+        """(p (k, 3), Q (k, 3, 3), J (k, 6, n)) at configuration x with the group's A (nb, 3, 3).
 
-        Jp and Jr are this set's own arrays, overwritten by the next call.
+        J = [Jp; Jr] is this set's own array, overwritten by the next call.
         """
-        xb = self.group.x_blocks(x)
+        xb = x[self.group.x_slice].reshape(self.group.nb, self.group.nx)[self.body]
         Ak = A[self.body]
-        r = xb[self.body, 0:3]
+        J = self.J
         if self.deforming:
-            q = xb[self.body, 7:]
-            s = self.xP + (self.U @ q[:, :, None])[:, :, 0]
+            qc = xb[:, 7:, None]
+            s = self.xP + (self.U @ qc)[:, :, 0]
         else:
             s = self.xP
-        p = r + (Ak @ s[:, :, None])[:, :, 0]
-        self.Jp[:, :, 3:6] = -(Ak @ skew(s))
-        self.Jr[:, :, 3:6] = Ak
+        p = xb[:, 0:3] + (Ak @ s[:, :, None])[:, :, 0]
+        J[:, 0:3, 3:6] = Ak @ skew(-s)
+        J[:, 3:6, 3:6] = Ak
+        Q = Ak
         if self.group.m:
-            self.Jp[:, :, 6:] = Ak @ self.U
+            J[:, 0:3, 6:] = Ak @ self.U
             if self.rotating:
-                R, T = rotation_and_tangent((self.Th @ q[:, :, None])[:, :, 0])
+                R, T = rotation_and_tangent((self.Th @ qc)[:, :, 0])
                 Q = Ak @ R
-                self.Jr[:, :, 6:] = Ak @ (T @ self.Th)
-            else:
-                Q = Ak
-        else:
-            Q = Ak
-        return p, Q, self.Jp, self.Jr
+                J[:, 3:6, 6:] = Ak @ (T @ self.Th)
+        return p, Q, J

@@ -89,16 +89,15 @@ def quaternion_exp(theta: np.ndarray) -> np.ndarray:
     theta = np.asarray(theta, dtype=float)
     a2 = np.sum(theta * theta, axis=-1)
     out = np.empty(theta.shape[:-1] + (4,))
-    if np.all(a2 < 1e-8):
-        # |θ| < 1e-4: cos and sin(a/2)/a by their series (errors below 1e-18)
-        out[..., 0] = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-        out[..., 1:] = (0.5 - a2 / 48.0)[..., None] * theta
+    if a2.max(initial=0.0) < 1e-4:
+        # |θ| < 0.01 rad (a step's rotation): the series, truncation below 1e-20
+        out[..., 0] = 1.0 - a2 * (1.0 / 8.0 - a2 * (1.0 / 384.0 - a2 / 46080.0))
+        out[..., 1:] = (0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0 - a2 / 645120.0)))[..., None] * theta
         return out
     a = np.sqrt(a2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(a > 1e-4, np.sin(0.5 * a) / np.where(a > 1e-4, a, 1.0), 0.5 - a2 / 48.0)
+    safe = np.where(a > 1e-4, a, 1.0)
     out[..., 0] = np.cos(0.5 * a)
-    out[..., 1:] = s[..., None] * theta
+    out[..., 1:] = np.where(a > 1e-4, np.sin(0.5 * a) / safe, 0.5 - a2 / 48.0)[..., None] * theta
     return out
 
 
@@ -143,16 +142,24 @@ def rotation_vector_to_matrix(theta: np.ndarray) -> np.ndarray:
 def rotation_and_tangent(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """R(θ) and the spatial tangent T(θ) = I + (1 − cos a)/a² θ̃ + (a − sin a)/a³ θ̃² (Ṙ Rᵀ = skew(T θ̇))."""
     theta = np.asarray(theta, dtype=float)
-    a2 = np.sum(theta * theta, axis=-1)
-    c1, c2, c3 = _coefficients(a2)
     Th = skew(theta)
     T2 = Th @ Th
-    R = c1[..., None, None] * Th + c2[..., None, None] * T2
-    Tg = c2[..., None, None] * Th + c3[..., None, None] * T2
-    for k in range(3):
-        R[..., k, k] += 1.0
-        Tg[..., k, k] += 1.0
+    a2 = np.sum(theta * theta, axis=-1)
+    if a2.max(initial=0.0) < 1e-4:
+        # |θ| < 0.01 rad (interface rotations of small deformation): the series
+        # (the dropped terms, a⁶/5040 in c1, a⁶/40320 · a² in c2, a⁴/5040 · a² in c3, are below 1e-16)
+        c1 = 1.0 - a2 * (1.0 / 6.0 - a2 / 120.0)
+        c2 = 0.5 - a2 * (1.0 / 24.0 - a2 / 720.0)
+        c3 = 1.0 / 6.0 - a2 / 120.0
+    else:
+        c1, c2, c3 = _coefficients(a2)
+    c2 = c2[..., None, None]
+    R = _EYE + c1[..., None, None] * Th + c2 * T2
+    Tg = _EYE + c2 * Th + c3[..., None, None] * T2
     return R, Tg
+
+
+_EYE = np.eye(3)
 
 
 def _coefficients(a2: np.ndarray):

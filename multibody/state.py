@@ -100,12 +100,13 @@ class State:
         sys = self.system
         gi, k = sys.marker_location(marker)
         if k is None:
-            p, Q, Jp, Jr = sys.single_marker(marker, self.x, self._A[gi])
-            p, Q, Jp, Jr = p[0], Q[0], Jp[0], Jr[0]
+            p, Q, J = sys.single_marker(marker, self.x, self._A[gi])
+            p, Q, J = p[0], Q[0], J[0]
             cols = sys.marker_columns(marker)
         else:
-            p, Q, Jp, Jr = (a[k] for a in self._mk[gi])
+            p, Q, J = (a[k] for a in self._mk[gi])
             cols = sys.groups[gi].markers.columns[k]
+        Jp, Jr = J[0:3], J[3:6]
         wb = self.w[cols]
         return MarkerState(p, Q, Jp @ wb, Jr @ wb, Jp, Jr, cols)
 

@@ -233,6 +233,9 @@ class System:
         for bt in self.batches:
             bt.R1 = np.array([j.frame1 for j in bt.joints]).reshape(bt.k, 3, 3)
             bt.R2 = np.array([j.frame2 for j in bt.joints]).reshape(bt.k, 3, 3)
+            # ground sides: constant joint frames
+            bt.F1 = bt.Q1 @ bt.R1 if bt.g1 < 0 else None
+            bt.F2 = bt.Q2 @ bt.R2 if bt.g2 < 0 else None
 
     def refresh_constraints(self) -> bool:
         """Rebuild the constraint rows if a joint was switched (joint.active) since; True if the set changed."""
@@ -344,7 +347,7 @@ class System:
         return out
 
     def kinematics(self, x: np.ndarray, copy: bool = False):
-        """Per group A (nb, 3, 3) and marker kinematics (p, Q, Jp, Jr) at x."""
+        """Per group A (nb, 3, 3) and marker kinematics (p, Q, J = [Jp; Jr]) at x."""
         A_list, mk_list = [], []
         for g in self.groups:
             A = quaternion_to_matrix(g.x_blocks(x)[:, 3:7])
@@ -384,31 +387,35 @@ class System:
         for bt in self.batches:
             P1, F1, J1 = self._side(bt, 1, mk_list)
             P2, F2, J2 = self._side(bt, 2, mk_list)
-            g, a1, b1, a2, b2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
+            g, c1, c2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
             rc[bt.rows] = g
             if J1 is not None:
-                G[bt.rows[:, :, None], bt.cols1[:, None, :]] = a1 @ J1[0] + b1 @ J1[1]
+                G[bt.rows[:, :, None], bt.cols1[:, None, :]] = c1 @ J1
             if J2 is not None:
-                G[bt.rows[:, :, None], bt.cols2[:, None, :]] = a2 @ J2[0] + b2 @ J2[1]
+                G[bt.rows[:, :, None], bt.cols2[:, None, :]] = c2 @ J2
             if coeffs is not None:
-                coeffs.append((bt, a1, b1, a2, b2))
+                coeffs.append((bt, c1, c2))
         if self.n_c:
-            rw += G.T @ lam
+            rw += lam @ G
         kgeo = {}
         if self.kgeo_bodies:
             kgeo = self._geometric_stiffening(t, state, lam, coeffs, A_list, rw)
         self._last_coeffs = coeffs
         return state, M_list, kgeo
 
-    def _side(self, bt, side, mk_list):
-        gi = bt.g1 if side == 1 else bt.g2
-        R = bt.R1 if side == 1 else bt.R2
-        if gi < 0:
-            return (bt.p1 if side == 1 else bt.p2), (bt.Q1 if side == 1 else bt.Q2) @ R, None
-        idx = bt.idx1 if side == 1 else bt.idx2
-        p, Q, Jp, Jr = mk_list[gi]
-        return p[idx], Q[idx] @ R, (Jp[idx], Jr[idx])
-
+    @staticmethod
+    def _side(bt, side, mk_list):
+        """(p (k, 3), joint frames F (k, 3, 3), J (k, 6, n) or None) of one side of a joint batch."""
+        if side == 1:
+            gi, R, idx = bt.g1, bt.R1, bt.idx1
+            if gi < 0:
+                return bt.p1, bt.F1, None
+        else:
+            gi, R, idx = bt.g2, bt.R2, bt.idx2
+            if gi < 0:
+                return bt.p2, bt.F2, None
+        p, Q, J = mk_list[gi]
+        return p[idx], Q[idx] @ R, J[idx]
 
     def constraints(self, t: float, x: np.ndarray, with_jacobian: bool = True):
         """(g (n_c,), G (n_c, n_w)) at (t, x)."""
@@ -418,13 +425,13 @@ class System:
         for bt in self.batches:
             P1, F1, J1 = self._side(bt, 1, mk_list)
             P2, F2, J2 = self._side(bt, 2, mk_list)
-            g, a1, b1, a2, b2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
+            g, c1, c2 = bt.cls.batch_equations(bt.joints, t, P1, F1, P2, F2)
             g_all[bt.rows] = g
             if with_jacobian:
                 if J1 is not None:
-                    G[bt.rows[:, :, None], bt.cols1[:, None, :]] = a1 @ J1[0] + b1 @ J1[1]
+                    G[bt.rows[:, :, None], bt.cols1[:, None, :]] = c1 @ J1
                 if J2 is not None:
-                    G[bt.rows[:, :, None], bt.cols2[:, None, :]] = a2 @ J2[0] + b2 @ J2[1]
+                    G[bt.rows[:, :, None], bt.cols2[:, None, :]] = c2 @ J2
         return g_all, G
 
     def mass_matrix(self, x: np.ndarray) -> np.ndarray:
@@ -447,14 +454,12 @@ class System:
 
     def _reactions_from(self, coeffs, lam) -> dict:
         out = {}
-        for bt, a1, b1, a2, b2 in coeffs:
+        for bt, c1, c2 in coeffs:
             L = lam[bt.rows]                                      # (k, ne)
-            F1 = -np.einsum("kei,ke->ki", a1, L)
-            M1 = -np.einsum("kei,ke->ki", b1, L)
-            F2 = -np.einsum("kei,ke->ki", a2, L)
-            M2 = -np.einsum("kei,ke->ki", b2, L)
+            r1 = -np.einsum("kei,ke->ki", c1, L)
+            r2 = -np.einsum("kei,ke->ki", c2, L)
             for i, j in enumerate(bt.joints):
-                out[j.name] = (F1[i], M1[i], F2[i], M2[i])
+                out[j.name] = (r1[i, 0:3], r1[i, 3:6], r2[i, 0:3], r2[i, 3:6])
         return out
 
     def interface_loads(self, state: State, coeffs=None) -> dict:

@@ -1,0 +1,266 @@
+"""Reduction benchmark on the default panel refined to >= 150,000 DOFs, printed side by side in one run.
+
+    .venv/bin/python bench/bench_reduction.py [--size 0.047] [--quick] [--modes 20] [--tol 1e-10]
+                                              [--ranks 1 2] [--skip-scipy] [--skip-reduce] [--json OUT.json]
+
+1. Eigen solve, 20 elastic modes of the free panel, same matrices and tolerance:
+   ours (reduction.eigenmodes: SLEPc Krylov–Schur, shift-and-invert with a MUMPS
+   Cholesky factor, the six rigid modes deflated) against scipy.sparse.linalg.eigsh
+   with shift-invert on K, M converted to CSR — default ``eigsh(sigma=...)`` (SuperLU,
+   COLAMD) and eigsh given ``splu(K − σM, permc_spec="MMD_AT_PLUS_A")`` as OPinv, scipy's
+   best ordering here (notes/performance.md). eigsh cannot deflate, so it computes
+   20 + 6 pairs and the six rigid ones are dropped. Targets: ours >= 4x faster than
+   the default, >= 2x faster than the splu variant; the frequencies must agree.
+2. Frequency-response modes for every carried load of all the panel's interfaces
+   (reduction.frm: one factorisation of K − ω₀²M, the loads solved as one block) against
+   the 20-mode eigen solve (target: less time).
+3. The whole ``nomo reduce examples/bodies/panel.toml --set mesh.size=...`` on 1 and 2
+   ranks (the launch flags of tests/conftest.py), each phase of its JSON ``timings_s``
+   side by side, so the phase that does not scale shows (target: 2 ranks >= 1.5x).
+
+Parts 1 and 2 run in this process on one rank, with one BLAS thread (set below unless
+given), as MUMPS and SuperLU both use BLAS. Run it alone on the machine: with another
+process on the 2 cores the 2-rank timings mean nothing (notes/performance.md); the load
+average is printed before each part.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):   # before numpy/PETSc load BLAS
+    os.environ.setdefault(_var, "1")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from tests.conftest import _env, mpirun_prefix  # noqa: E402 - same launch flags as the tests
+
+BODY = "examples/bodies/panel.toml"
+# Q2 hexahedra, 2 layers (meshes/panel.py): 0.047 m -> 156,015 DOFs (0.048 m: 149,115); 0.3 m -> 17,235.
+DEFAULT_SIZE = 0.047
+QUICK_SIZE = 0.3
+RIGID = 6
+# Agreement of the frequencies. Ritz values: eigsh works on the pencil with the six rigid modes
+# in it, so ν = 1/(λ − σ) spans ~1e5 and the solves with K − σM (condition ~1e12) leave its
+# Ritz values of the elastic modes off their own vectors' Rayleigh quotients by up to 6e-8 in λ
+# (measured on the --quick panel, with tol 1e-10 and 1e-14 alike): 1e-6 in f. Rayleigh quotients
+# φᵀKφ/φᵀMφ of each solver's vectors (error ~ residual²) must agree to 1e-8.
+RITZ_AGREE = 1e-6
+RQ_AGREE = 1e-8
+
+
+def load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min)"
+
+
+def build(size: float):
+    from mpi4py import MPI
+
+    from reduction.body_file import load_body_file
+    from reduction.reduce_body import _case_for
+    from reference.model import build_model
+
+    bf = load_body_file(os.path.join(ROOT, BODY), {"mesh.size": size})
+    return bf, build_model(_case_for(bf), MPI.COMM_WORLD, allow_free=True)
+
+
+def to_csr(A):
+    """A PETSc AIJ matrix (one rank) as scipy CSR."""
+    import scipy.sparse as sp
+
+    ai, aj, av = A.getValuesCSR()
+    return sp.csr_matrix((av, aj, ai), shape=A.getSize())
+
+
+def elastic_hz(eigenvalues, vectors, Kc, Mc):
+    """(Ritz frequencies, Rayleigh-quotient frequencies) in Hz of eigsh's pairs, the six rigid (≈ 0) out."""
+    import numpy as np
+
+    lam = np.asarray(eigenvalues).real
+    idx = np.argsort(np.abs(lam))[RIGID:]
+    idx = idx[np.argsort(lam[idx])]
+    V = vectors[:, idx]
+    rq = np.einsum("ij,ij->j", V, Kc @ V) / np.einsum("ij,ij->j", V, Mc @ V)
+    return np.sqrt(lam[idx]) / (2 * math.pi), np.sqrt(rq) / (2 * math.pi)
+
+
+def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
+    import numpy as np
+    import scipy.sparse.linalg as sla
+
+    from reduction.eigen import DEFAULT_SHIFT
+    from reduction.eigenmodes import eigenmodes
+
+    K, M, coords = model.K, model.M, model.eb.owned_node_coordinates()
+    t = time.perf_counter()
+    em = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol})
+    out = {"ours_s": time.perf_counter() - t, "ours_hz": em.frequencies_hz.tolist(),
+           "ours_iterations": em.provenance["eigen"]["iterations"]}
+    rq = np.sqrt(np.diag(em.project(K)) / np.diag(em.project(M))) / (2 * math.pi)
+    if skip_scipy:
+        return out
+    Kc, Mc = to_csr(K), to_csr(M)
+    t = time.perf_counter()
+    w, V = sla.eigsh(Kc, k=n + RIGID, M=Mc, sigma=DEFAULT_SHIFT, which="LM", tol=tol)
+    out["eigsh_default_s"] = time.perf_counter() - t
+    found = {"eigsh_default": elastic_hz(w, V, Kc, Mc)}
+    t = time.perf_counter()
+    lu = sla.splu((Kc - DEFAULT_SHIFT * Mc).tocsc(), permc_spec="MMD_AT_PLUS_A")
+    t_lu = time.perf_counter() - t
+    op = sla.LinearOperator(Kc.shape, matvec=lu.solve, dtype=float)
+    w, V = sla.eigsh(Kc, k=n + RIGID, M=Mc, sigma=DEFAULT_SHIFT, which="LM", tol=tol, OPinv=op)
+    out["eigsh_splu_s"] = time.perf_counter() - t
+    out["eigsh_splu_factor_s"] = t_lu
+    found["eigsh_splu"] = elastic_hz(w, V, Kc, Mc)
+    ours = np.array(out["ours_hz"])
+    for key, (ritz, quotient) in found.items():
+        out[key + "_hz"] = ritz.tolist()
+        out[key + "_ritz_diff"] = float(np.max(np.abs(ritz / ours - 1.0)))
+        out[key + "_rq_diff"] = float(np.max(np.abs(quotient / rq - 1.0)))
+    out["agree"] = all(out[k + "_ritz_diff"] < RITZ_AGREE and out[k + "_rq_diff"] < RQ_AGREE for k in found)
+    return out
+
+
+def bench_frm(bf, model, first_hz: float) -> dict:
+    from reduction.frm import frequency_response_modes
+    from reduction.unit_loads import unit_loads
+    from reference.interfaces import LOAD_COMPONENTS
+
+    comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in bf.carries}
+    loads = unit_loads({n: model.interfaces[n] for n in bf.carries}, comps)
+    t = time.perf_counter()
+    fr = frequency_response_modes(model.K, model.M, loads, free=True, first_hz=first_hz)
+    prov = fr.provenance["frm"]
+    return {"frm_s": time.perf_counter() - t, "n_loads": len(loads), "interfaces": len(bf.carries),
+            "factorisations": prov["factorisations"], "omega0_hz": prov["omega0_hz"],
+            "negative_pivots": prov["negative_pivots"], "block_method": prov["block_method"]}
+
+
+def run_reduce(size: float, ranks: int, out_dir: str) -> dict:
+    cmd = [sys.executable, "-m", "scenes.cli", "reduce", BODY, "-o", os.path.join(out_dir, f"panel-{ranks}.h5"),
+           "--set", f"mesh.size={size}", "--json", "--quiet"]
+    if ranks > 1:
+        cmd = mpirun_prefix(ranks) + cmd
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, env=_env(), capture_output=True, text=True)
+    if proc.returncode != 0:
+        return {"error": (proc.stderr.strip().splitlines() or ["?"])[-1], "process_s": time.perf_counter() - t}
+    s = json.loads(proc.stdout)
+    return {"timings_s": s["timings_s"], "wall_s": s["wall_s"], "n_dofs": s["n_dofs"], "n_modes": s["n_modes"],
+            "process_s": time.perf_counter() - t}
+
+
+def _ratio(a, b) -> str:
+    return f"{a / b:.2f}x" if b and a == a and b == b else "-"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--size", type=float, default=None,
+                   help=f"panel element size in m (default {DEFAULT_SIZE}: 156,015 DOFs; --quick: {QUICK_SIZE})")
+    p.add_argument("--quick", action="store_true", help=f"smoke run on a coarse panel (size {QUICK_SIZE} m, ~17k DOFs)")
+    p.add_argument("--modes", type=int, default=20, help="elastic eigenmodes (default 20)")
+    p.add_argument("--tol", type=float, default=1e-10, help="eigen tolerance for SLEPc and eigsh (default 1e-10)")
+    p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--skip-scipy", action="store_true")
+    p.add_argument("--skip-reduce", action="store_true")
+    p.add_argument("--json", metavar="OUT.json", help="also write every number to this file")
+    args = p.parse_args(argv)
+    size = args.size if args.size is not None else (QUICK_SIZE if args.quick else DEFAULT_SIZE)
+    if not (size > 0 and args.modes >= 1 and args.tol > 0):
+        p.error("--size, --modes and --tol must be positive")
+    from scenes.system_info import format_info, system_info
+
+    result: dict = {"size_m": size, "modes": args.modes, "tol": args.tol}
+    print("nomo reduction benchmark")
+    info = system_info()
+    result["system"] = info
+    print(format_info(info))
+    print(f"cores {os.cpu_count()}; BLAS threads in this process: OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')}; {load()}")
+
+    t = time.perf_counter()
+    bf, model = build(size)
+    n_dofs = model.eb.n_dofs
+    result["n_dofs"] = n_dofs
+    print(f"\npanel: mesh.size = {size} m, {n_dofs} DOFs (Q2 hexahedra), set-up and assembly "
+          f"{time.perf_counter() - t:.1f} s; {load()}")
+
+    print(f"\n1. eigen solve: {args.modes} elastic modes, tol {args.tol:g}, 1 rank")
+    eig = bench_eigen(model, args.modes, args.tol, args.skip_scipy)
+    result["eigen"] = eig
+    rows = [("ours (SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated)", eig["ours_s"], None, None)]
+    if not args.skip_scipy:
+        rows += [("eigsh(sigma) default (SuperLU COLAMD)", eig["eigsh_default_s"], 4.0, "eigsh_default"),
+                 (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 2.0,
+                  "eigsh_splu")]
+    print(f"   {'solver':<58} {'time s':>8} {'ours faster':>12} {'target':>13}  max |f/f_ours - 1| Ritz, RQ")
+    for name, sec, target, key in rows:
+        ratio = _ratio(sec, eig["ours_s"]) if target else ""
+        ok = "" if target is None else (">= %gx %s" % (target, "ok" if sec / eig["ours_s"] >= target else "MISSED"))
+        diff = "" if key is None else f"{eig[key + '_ritz_diff']:.1e}, {eig[key + '_rq_diff']:.1e}"
+        print(f"   {name:<58} {sec:8.2f} {ratio:>12} {ok:>13}  {diff}")
+    f = eig["ours_hz"]
+    print(f"   frequencies (ours): {f[0]:.4f} ... {f[-1]:.4f} Hz")
+    if not args.skip_scipy:
+        print(f"   frequencies agree (Ritz values to {RITZ_AGREE:g}, Rayleigh quotients to {RQ_AGREE:g}): "
+              f"{'yes' if eig['agree'] else 'NO'}")
+    print(f"   {load()}")
+
+    print("\n2. frequency-response modes: every carried load of every interface, one factorisation, one block")
+    fr = bench_frm(bf, model, f[0])
+    result["frm"] = fr
+    print(f"   {fr['n_loads']} loads ({fr['interfaces']} interfaces) at ω₀/2π = {fr['omega0_hz']:.4g} Hz: "
+          f"{fr['frm_s']:.2f} s, {fr['factorisations']} factorisation(s), {fr['negative_pivots']} negative pivots; "
+          f"eigen solve {eig['ours_s']:.2f} s -> frm/eigen = {fr['frm_s'] / eig['ours_s']:.2f} "
+          f"(target < 1: {'ok' if fr['frm_s'] < eig['ours_s'] else 'MISSED'})")
+    for A in (model.K, model.M):
+        A.destroy()
+    del model
+
+    if not args.skip_reduce:
+        print(f"\n3. nomo reduce {BODY} --set mesh.size={size} on {', '.join(map(str, args.ranks))} rank(s); {load()}")
+        if os.getloadavg()[0] >= 1.0:
+            print("   warning: the machine is not idle (load >= 1): the parallel timings are not meaningful")
+        runs = {}
+        with tempfile.TemporaryDirectory() as tmp:
+            for r in args.ranks:
+                runs[r] = run_reduce(size, r, tmp)
+                print(f"   {r} rank(s): " + (f"error: {runs[r]['error']}" if "error" in runs[r] else
+                                             f"wall {runs[r]['wall_s']:.2f} s ({runs[r]['n_modes']} modes); {load()}"),
+                      flush=True)
+        result["reduce"] = {str(r): v for r, v in runs.items()}
+        good = [r for r in args.ranks if "error" not in runs[r]]
+        if good:
+            phases = []
+            for r in good:
+                phases += [k for k in runs[r]["timings_s"] if k not in phases]
+            header = f"   {'phase':<20}" + "".join(f"{f'{r} rank(s) s':>14}" for r in good)
+            if len(good) > 1:
+                header += f"{'speed-up':>10}"
+            print(header)
+            for ph in phases + ["wall"]:
+                vals = [runs[r]["wall_s"] if ph == "wall" else runs[r]["timings_s"].get(ph, float("nan")) for r in good]
+                line = f"   {ph:<20}" + "".join(f"{v:14.2f}" for v in vals)
+                if len(good) > 1:
+                    line += f"{_ratio(vals[0], vals[-1]):>10}"
+                print(line)
+            if len(good) > 1:
+                sp_ = runs[good[0]]["wall_s"] / runs[good[-1]]["wall_s"]
+                print(f"   {good[-1]} ranks vs {good[0]}: {sp_:.2f}x (target >= 1.5x: {'ok' if sp_ >= 1.5 else 'MISSED'})")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=1, default=str)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

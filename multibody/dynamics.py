@@ -23,8 +23,9 @@ f_v = m g, f_ω = S × (Aᵀg), f_q = C_tᵀ Aᵀ g.
 A :class:`BodyGroup` holds bodies with the same number of modes and the same
 effects, stacked along a leading axis, so that one set of numpy calls serves
 all of them (a chain of equal panels costs about what one panel costs).
-The effect terms are the module-level functions ``damping_force`` and
-``gravity_force``: a group calls them only when the effect is on.
+The effect terms are the module-level functions ``elastic_force`` (bodies
+with modes), ``damping_force`` and ``gravity_force``: a group calls them only
+when the effect is on.
 """
 from __future__ import annotations
 
@@ -32,6 +33,11 @@ import numpy as np
 
 from multibody.rotations import cross as _cross
 from multibody.rotations import quaternion_to_matrix, skew
+
+
+def elastic_force(K: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Modal elastic force K q (nb, m) of modal stiffness matrices K (nb, m, m); flexible bodies only."""
+    return (K @ q[..., None])[..., 0]
 
 
 def damping_force(D: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -152,7 +158,7 @@ class BodyGroup:
             hq = ((2.0 * Gqd - 0.5 * Hw) @ om[:, :, None])[:, :, 0]
             out[:, 0:3] += (A @ hv_b[:, :, None])[:, :, 0]
             out[:, 3:6] += hw
-            out[:, 6:] += hq + (self.K @ xb[:, 7:, None])[:, :, 0]
+            out[:, 6:] += hq + elastic_force(self.K, xb[:, 7:])
             if self.damped:
                 out[:, 6:] += damping_force(self.D, qd)
         else:

@@ -228,7 +228,9 @@ class GeneralizedAlpha:
                 theta_max = max(theta_max, theta)
                 if theta >= 1.0:
                     return None
-                done = err * theta / (1.0 - theta) <= self.tol or err <= 1e-3 * self.tol
+                # the correction itself below tol and its contraction estimate too: a max-norm θ can
+                # miss a slowly contracting component that was small at first (seen with aged matrices)
+                done = err <= self.tol and err * theta / (1.0 - theta) <= self.tol
             if done:
                 x = sys.advance(self.x, d_base + cx * wd)
                 w = w_base + cw * wd

@@ -148,11 +148,25 @@ class SphericalJoint(Joint):
 
 
 class RevoluteJoint(Joint):
-    """Hinge about ``axis`` (inertial at the initial configuration): 5 equations, rotation about z of the joint frame."""
+    """Hinge about ``axis`` (inertial at the initial configuration): 5 equations, rotation about z of the joint frame.
+
+    ``initial_angle`` (rad): the joint angle of the initial configuration (default 0: angles are measured from
+    it), e.g. the fold angle of a stowed panel; state.joint_angle(joint) starts there.
+    """
 
     n_equations = 5
     kind = "revolute"
     needs_axis = True
+
+    def __init__(self, name: str, marker1: Marker, marker2: Marker, axis=None, initial_angle: float = 0.0):
+        super().__init__(name, marker1, marker2, axis)
+        self.initial_angle = float(initial_angle)
+
+    def define_frames(self, Q1: np.ndarray, Q2: np.ndarray) -> None:
+        """Both joint frames on the axis, side 2's turned by initial_angle about it (joint angle = initial_angle)."""
+        super().define_frames(Q1, Q2)
+        c, s = np.cos(self.initial_angle), np.sin(self.initial_angle)
+        self.frame2 = self.frame2 @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):

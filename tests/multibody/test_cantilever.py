@@ -1,0 +1,180 @@
+"""A flexible cantilever on a fixed base, driven at its tip interface.
+
+The body's frame is held by a fixed joint between its root interface marker
+and the ground (clamped-frame modes: the root's Bᵀφ = 0, so the frame does
+not move) and a force acts at the tip interface marker. With the frame at
+rest the floating-frame equations reduce exactly to the linear modal model
+
+    M_qq q̈ + D q̇ + K q = U_tipᵀ F(t),      tip displacement = U_tip q,
+
+which scipy's solve_ivp (Radau, rtol 1e-10) integrates independently. The
+integrator (trapezoidal, ρ∞ = 1) has the relative phase error (ωh)²/12 per
+radian: at h = 1e-4 s and the first mode (16.7 Hz for the bar, 10 Hz for
+the lattice) it is 1e-5 per radian, 1e-3 of the peak over the runs here, so
+the tolerance is 5e-3 of the peak tip displacement and the rate is fitted.
+
+Bodies: the lattice cantilever (tests/multibody/bodies.py) and a small steel
+bar reduced by `nomo reduce` (clamped frame at the root, 4 eigenmodes and
+6 static modes of the tip loads, Rayleigh damping): the second reads a
+real modal data file, interface reference points and damping included.
+
+The last test (about 12 s: `nomo reduce` of the 15,075-DOF bar and 300 nodal steps) compares with the
+nodal transient reference (`nomo reference
+examples/reference/transient_cantilever.toml`): a 20 × 20 mm, 1 m steel
+cantilever with a suddenly applied 100 N tip force, ζ = 2 % Rayleigh
+damping between 15 and 100 Hz; the same bar reduced with 12 eigenmodes and
+the 6 static tip modes must stay within 2 % of the nodal tip history.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import h5py
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, flexible_body
+from reduction.modal_data import read_modal_data
+from tests.conftest import ROOT, run_nomo
+from tests.multibody.bodies import cantilever_data
+
+
+def ramp_and_harmonic(F0, f_hz, t_ramp):
+    F0 = np.asarray(F0, dtype=float)
+
+    def F(t):
+        ramp = 0.5 * (1 - math.cos(math.pi * t / t_ramp)) if t < t_ramp else 1.0
+        return F0 * ramp * (1.0 + 0.5 * math.sin(2 * math.pi * f_hz * t))
+    return F
+
+
+def clamped_system(data, force):
+    body = flexible_body(data, "beam", damping=bool(np.any(data["/reduced/damping"])))
+    sys = System([body])
+    root = body.marker("root")
+    sys.add_joint(FixedJoint("base", sys.ground.marker("base", root.point), root))
+    tip = body.marker("tip")
+    sys.add_force(MarkerLoad("drive", tip, force=force))
+    return sys, body, tip
+
+
+def modal_reference(data, force, t_eval):
+    M, K, D = (np.asarray(data[f"/reduced/{k}"]) for k in ("mass", "stiffness", "damping"))
+    U = np.asarray(data["/interfaces/tip/motion"])[0:3]
+    m = M.shape[0]
+    Minv = np.linalg.inv(M)
+
+    def rhs(t, y):
+        q, qd = y[:m], y[m:]
+        return np.concatenate([qd, Minv @ (U.T @ force(t) - K @ q - D @ qd)])
+
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(2 * m), method="Radau", rtol=1e-10, atol=1e-14,
+                    t_eval=t_eval)
+    assert sol.success
+    return (U @ sol.y[:m]).T
+
+
+def run_tip(data, force, h, T, every):
+    sys, body, tip = clamped_system(data, force)
+    x0 = tip.point
+    res = GeneralizedAlpha(sys, h, rho_inf=1.0, output_every=every,
+                           outputs={"tip": lambda st: st.marker(tip).position - x0}).run(T)
+    return res
+
+
+def _compare(data, F0, f_hz, t_ramp, T, hs):
+    force = ramp_and_harmonic(F0, f_hz, t_ramp)
+    every = int(round(1e-3 / hs[-1]))
+    errs = []
+    for h in hs:
+        res = run_tip(data, force, h, T, int(round(1e-3 / h)))
+        ref = modal_reference(data, force, res.t)
+        errs.append(np.abs(res.outputs["tip"] - ref).max() / np.abs(ref).max())
+        assert res.max_constraint < 1e-12, f"the base moved: max |g| = {res.max_constraint:.3g}"
+    del every
+    return np.array(errs), res
+
+
+def test_lattice_cantilever_matches_linear_modal_model():
+    data = cantilever_data(6, EA=1e5, rayleigh=(0.5, 2e-4))
+    hs = np.array([4e-4, 2e-4, 1e-4])
+    errs, res = _compare(data, (0.0, 0.3, 0.1), 7.0, 0.05, 0.3, hs)
+    p = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert errs[-1] < 5e-3, f"tip history differs by {errs[-1]:.2e} of its peak at h = 1e-4 s"
+    assert 1.7 < p < 2.4, f"observed order {p:.2f} (errors {errs})"
+    assert res.counters.factorizations <= 3          # a fixed frame: the iteration matrix never changes
+
+
+@pytest.fixture(scope="module")
+def small_bar(tmp_path_factory):
+    """A 1 m steel bar (size 0.05 m mesh) reduced with a clamped root: 4 eigenmodes + 6 static tip modes."""
+    folder = tmp_path_factory.mktemp("bar")
+    body = folder / "bar.toml"
+    body.write_text(BAR_BODY.format(size=0.05, eigen=4, alpha=3.2782, beta=5.5358e-5))
+    out = folder / "bar.h5"
+    run_nomo(["reduce", body, "-o", out, "--quiet"])
+    return read_modal_data(str(out))
+
+
+BAR_BODY = """title = "cantilever bar, clamped frame at the root"
+[mesh]
+builder = "bar"
+params = {{ length = 1.0, width = 0.02, height = 0.02 }}
+size = {size}
+hex = true
+[materials]
+steel = "E=210e9,nu=0.3,rho=7850"
+[interfaces.root]
+surface = "end0"
+[interfaces.tip]
+surface = "end1"
+[frame]
+type = "clamped"
+interface = "root"
+[modes]
+eigen = {eigen}
+frm = ["tip"]
+omega0 = 0.0
+[options]
+damping = {{ type = "rayleigh", alpha = {alpha}, beta = {beta} }}
+"""
+
+
+def test_reduced_bar_matches_linear_modal_model(small_bar):
+    """The same comparison on a `nomo reduce` file (interface points, damping and shapes as written there)."""
+    data = small_bar
+    assert data.attr("/", "frame") == "clamped"
+    body = flexible_body(data, "bar", damping=True)
+    assert np.abs(body.markers["root"].motion).max() < 1e-12          # the clamped frame interface
+    assert np.allclose(body.markers["tip"].point, [0.01, 0.01, 1.0])
+    hs = np.array([4e-4, 2e-4, 1e-4])
+    errs, res = _compare(data, (0.0, 20.0, 5.0), 30.0, 0.02, 0.2, hs)
+    assert errs[-1] < 5e-3, f"tip history differs by {errs[-1]:.2e} of its peak at h = 1e-4 s"
+    p = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert 1.7 < p < 2.4, f"observed order {p:.2f} (errors {errs})"
+
+
+def test_within_two_percent_of_the_nodal_transient_reference(tmp_path):
+    """Tip history of the modal model (12 eigenmodes + 6 static modes) vs `nomo reference` (15,075 DOFs)."""
+    zeta, f1, f2 = 0.02, 15.0, 100.0
+    w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
+    alpha, beta = 2 * zeta * w1 * w2 / (w1 + w2), 2 * zeta / (w1 + w2)     # reference.analyses.transient
+    body = tmp_path / "bar.toml"
+    body.write_text(BAR_BODY.format(size=0.01, eigen=12, alpha=repr(alpha), beta=repr(beta)))
+    run_nomo(["reduce", body, "-o", tmp_path / "bar.h5", "--quiet"])
+    ref_file = tmp_path / "reference.h5"
+    case = os.path.join(ROOT, "examples", "reference", "transient_cantilever.toml")
+    run_nomo(["reference", case, "-o", ref_file, "--set", "analysis.t_end=0.3", "--set", "analysis.field_every=100000",
+              "--quiet"])
+    with h5py.File(ref_file, "r") as f:
+        t_ref = f["steps/time"][()]
+        u_ref = f["interfaces/tip/u"][()]
+    data = read_modal_data(str(tmp_path / "bar.h5"))
+    F = np.array([0.0, 100.0, 0.0])
+    res = run_tip(data, lambda t: F, 1e-3, t_ref[-1], 1)   # the reference's step: Newmark average acceleration
+    assert np.allclose(res.t, t_ref)
+    u = res.outputs["tip"]
+    err = np.abs(u[:, 1] - u_ref[:, 1]).max() / np.abs(u_ref[:, 1]).max()
+    assert err < 0.02, f"tip displacement differs from the nodal reference by {100 * err:.2f} % of its peak"

@@ -22,11 +22,12 @@ from meshes.errors import InputError, NomoError
 
 def _parser() -> argparse.ArgumentParser:
     from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd, reduce_cmd, reference_cmd
+    from scenes.commands import plan_cmd
 
     p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
                                 "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd):
+    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd, plan_cmd):
         mod.register(sub)
     return p
 

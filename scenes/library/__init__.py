@@ -1,0 +1,30 @@
+"""Scenes that ship with nomo, runnable by name: `nomo plan solar_array_deployment`."""
+from __future__ import annotations
+
+import os
+
+from meshes.errors import InputError
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def names() -> list[str]:
+    """The library scenes, by name (file name without .toml)."""
+    return sorted(f[:-5] for f in os.listdir(HERE) if f.endswith(".toml"))
+
+
+def path_for(name: str) -> str:
+    """The scene file of library scene ``name``."""
+    path = os.path.join(HERE, f"{name}.toml")
+    if not os.path.isfile(path):
+        raise InputError(f"scene '{name}' is neither a file nor a library scene (library: {', '.join(names())})")
+    return path
+
+
+def resolve(arg: str) -> str:
+    """A scene argument: an existing file, else a library name."""
+    if os.path.isfile(arg):
+        return arg
+    if arg.endswith(".toml") and os.sep in arg:
+        raise InputError(f"scene file '{arg}' does not exist")
+    return path_for(arg[:-5] if arg.endswith(".toml") else arg)

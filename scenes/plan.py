@@ -1,0 +1,191 @@
+"""The plan of a scene: which artifacts its effects need, each keyed by a content hash of its inputs.
+
+For each flexible body: the mesh (keyed by the body file's mesh specification) and the modal data
+file (keyed by the body file text, the scene's overrides of it — mode set, `set` keys, and what
+the effects request — the mesh key and nomo's schema versions). A changed input changes only the
+keys of what depends on it; bodies with equal inputs (six panels from one body file) share one
+artifact. An artifact is cached when ``<cache>/<hash>.msh`` / ``<cache>/<hash>.h5`` exists.
+See docs/scenes.md.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shlex
+from dataclasses import dataclass, field
+
+from scenes.scene import DEFAULT_MODES, SCENE_SCHEMA_VERSION, Scene
+
+PLAN_SCHEMA = f"nomo-plan/{SCENE_SCHEMA_VERSION}"
+HASH_CHARS = 16
+
+
+@dataclass(frozen=True)
+class Artifact:
+    kind: str                   # "mesh" | "modal_data"
+    hash: str
+    path: str                   # where the cache keeps it
+    cached: bool
+    command: str | None = None  # how to compute it (None: made by another artifact's command)
+
+
+@dataclass(frozen=True)
+class BodyPlan:
+    body: str
+    kind: str                   # "rigid" | "flexible"
+    body_file: str | None = None
+    mode_set: str | None = None
+    modes_label: str = ""
+    requests: dict = field(default_factory=dict)   # artifact part -> (requested: bool, why: str)
+    overrides: dict = field(default_factory=dict)  # body-file overrides passed to `nomo reduce --set`
+    mesh: Artifact | None = None
+    modal_data: Artifact | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: str
+    variant: str | None
+    cache: str
+    effects: tuple[str, ...]
+    bodies: tuple[BodyPlan, ...]
+
+    def to_json(self) -> dict:
+        def art(a):
+            return None if a is None else {"kind": a.kind, "hash": a.hash, "path": a.path, "cached": a.cached,
+                                           "command": a.command}
+        return {"schema": PLAN_SCHEMA, "scene": self.scene, "variant": self.variant, "cache": self.cache,
+                "effects": list(self.effects),
+                "bodies": [{"body": b.body, "kind": b.kind, "body_file": b.body_file, "mode_set": b.mode_set,
+                            "modes": b.modes_label,
+                            "requests": {k: {"requested": r, "why": w} for k, (r, w) in b.requests.items()},
+                            "overrides": b.overrides, "mesh": art(b.mesh), "modal_data": art(b.modal_data)}
+                           for b in self.bodies],
+                "to_compute": sorted({b.modal_data.hash for b in self.bodies
+                                      if b.modal_data is not None and not b.modal_data.cached})}
+
+
+def content_hash(obj) -> str:
+    """sha256 (first 16 hex digits) of a canonical JSON form of ``obj``."""
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:HASH_CHARS]
+
+
+def default_cache(scene_path: str) -> str:
+    return os.path.join(os.path.dirname(os.path.abspath(scene_path)), ".nomo-cache")
+
+
+def toml_value(v) -> str:
+    """An inline TOML value (for `--set key=value` on the command line)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"no TOML form for {type(v).__name__}")
+
+
+def _mesh_key(bf) -> dict:
+    m = bf.case.mesh
+    key = {"builder": m.builder, "params": m.params, "size": m.size, "order": m.order, "hex": m.hex,
+           "layers": m.layers, "refine": m.refine}
+    if m.file is not None:
+        with open(m.file, "rb") as fh:
+            key["file_sha256"] = hashlib.sha256(fh.read()).hexdigest()
+    return key
+
+
+def _modes_label(r) -> str:
+    if r.recipe == "F":
+        return f"recipe F (ω_a = {r.omega_a_hz:g} Hz)"
+    parts = []
+    if r.eigen:
+        parts.append(f"{r.eigen} em")
+    if r.frm:
+        nf = f"frm at {len(r.frm)} interfaces"
+        if r.omega_max_hz is not None:
+            nf += f" ≤ {r.omega_max_hz:g} Hz"
+        parts.append(nf)
+    if r.modal_derivatives:
+        parts.append(f"{r.modal_derivatives} md")
+    return " + ".join(parts)
+
+
+def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
+    """The artifacts ``scene`` (with ``variant``'s mode sets) needs and which of them are in ``cache``."""
+    from reduction.body_file import load_body_file
+    from reduction.modal_data import SCHEMA as MODAL_SCHEMA
+
+    sc = scene.with_variant(variant)
+    cache = os.path.abspath(cache or default_cache(scene.source))
+    out = []
+    for name, b in sc.bodies.items():
+        if b.kind == "rigid":
+            out.append(BodyPlan(name, "rigid", requests={}))
+            continue
+        eff = b.effects
+        over = dict(b.overrides)
+        if b.modes != DEFAULT_MODES:
+            over["modes"] = dict(sc.mode_sets[b.modes])
+        # Only what an effect asks for is computed; the body file's own flags are switched off otherwise.
+        over["options.geometric_stiffness"] = "geometric_stiffening" in eff
+        over["options.second_order"] = "second_order" in eff
+        bf = load_body_file(b.body_file, over)
+        requests = {
+            "modes": ("flexibility" in eff, "effect flexibility" if "flexibility" in eff
+                      else "flexibility not listed: mass properties only, the body moves rigidly"),
+            "geometric stiffness": ("geometric_stiffening" in eff, "effect geometric_stiffening"
+                                    if "geometric_stiffening" in eff else "geometric_stiffening not listed"),
+            "second-order terms": ("second_order" in eff, "effect second_order" if "second_order" in eff
+                                   else "second_order not listed"),
+            "damping": ("structural_damping" in eff, f"effect structural_damping ({bf.damping.type})"
+                        if "structural_damping" in eff else "structural_damping not listed"),
+        }
+        mesh_key = content_hash({"schema": PLAN_SCHEMA, "artifact": "mesh", "mesh": _mesh_key(bf)})
+        modal_key = content_hash({"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
+                                  "body_file": bf.text, "overrides": over, "mesh": mesh_key})
+        mesh_path = os.path.join(cache, f"{mesh_key}.msh")
+        modal_path = os.path.join(cache, f"{modal_key}.h5")
+        cmd = ["nomo", "reduce", os.path.relpath(b.body_file), "-o", os.path.relpath(modal_path)]
+        for k, v in over.items():
+            cmd += ["--set", f"{k}={toml_value(v)}"]
+        out.append(BodyPlan(name, "flexible", b.body_file_arg, b.modes, _modes_label(bf.recipe), requests, over,
+                            Artifact("mesh", mesh_key, mesh_path, os.path.isfile(mesh_path)),
+                            Artifact("modal_data", modal_key, modal_path, os.path.isfile(modal_path),
+                                     " ".join(shlex.quote(c) for c in cmd))))
+    return Plan(scene.source, variant, cache, sc.effects, tuple(out))
+
+
+def format_plan(plan: Plan) -> str:
+    """The plan as a readable table, one block per body; shared artifacts are computed once."""
+    lines = [f"scene {plan.scene}" + (f"  variant {plan.variant}" if plan.variant else ""),
+             f"effects: {', '.join(plan.effects) or 'none'}",
+             f"cache: {plan.cache}", ""]
+    width = max(len(b.body) for b in plan.bodies)
+    first_seen = {}
+    for b in plan.bodies:
+        if b.kind == "rigid":
+            lines.append(f"{b.body:<{width}}  rigid (mass properties from the scene)  nothing to compute")
+            continue
+        lines.append(f"{b.body:<{width}}  {os.path.basename(b.body_file)} + {b.modes_label}"
+                     f"  (mode set {b.mode_set})")
+        for part, (req, why) in b.requests.items():
+            lines.append(f"{'':<{width}}    {part}: {'requested' if req else 'not requested'} ({why})")
+        m = b.modal_data
+        lines.append(f"{'':<{width}}    mesh {b.mesh.hash}: {'cached' if b.mesh.cached else 'built by nomo reduce'}")
+        if m.hash in first_seen:
+            lines.append(f"{'':<{width}}    modal data {m.hash}: same as {first_seen[m.hash]}")
+        elif m.cached:
+            lines.append(f"{'':<{width}}    modal data {m.hash}: cache: hit ({m.path})")
+        else:
+            lines.append(f"{'':<{width}}    modal data {m.hash}: cache: missing -> {m.command}")
+        first_seen.setdefault(m.hash, b.body)
+    todo = {b.modal_data.hash for b in plan.bodies if b.modal_data is not None and not b.modal_data.cached}
+    lines += ["", f"to compute: {len(todo)} modal data file(s)" if todo else "everything is cached"]
+    return "\n".join(lines)

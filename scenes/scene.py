@@ -466,10 +466,9 @@ def _joints(src, items, bodies, ground_markers) -> tuple[Joint, ...]:
         raise InputError(f"{src}: joints must be an array of tables [[joints]]")
     out, seen = [], set()
     for i, t in enumerate(items):
-        name = t.get("name", f"joint{i + 1}") if isinstance(t, dict) else None
-        where = f"joint '{name}'"
         _known(src, t, JOINT_KEYS, f"[[joints]] #{i + 1}")
-        name = _str(src, f"joints[{i}].name", name)
+        name = _str(src, f"joints[{i}].name", t.get("name", f"joint{i + 1}"))
+        where = f"joint '{name}'"
         if name in seen:
             raise InputError(f"{src}: two joints are named '{name}'; give each a distinct name")
         seen.add(name)
@@ -550,6 +549,8 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
         elif ft in ("torsion_spring", "constant_torque", "latch"):
             p["joint"] = _joint_ref(src, where, t, joints, ("revolute",))
             if ft == "torsion_spring":
+                if "stiffness" not in t:
+                    raise InputError(f"{src}: {where} needs stiffness in N·m/rad")
                 p["stiffness"] = _number(src, f"{where} stiffness", t.get("stiffness"), nonnegative=True)
                 p["damping"] = _number(src, f"{where} damping", t.get("damping", 0.0), nonnegative=True)
                 p["angle0_deg"] = _number(src, f"{where} angle0_deg", t.get("angle0_deg", 0.0))

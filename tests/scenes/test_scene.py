@@ -78,6 +78,7 @@ def test_library_scenes_load():
     motor = next(f for f in s.forces if f.type == "motor")
     assert motor.params["start"] == 250.0 and motor.params["joint"] == "root"
     assert sum(f.type == "latch" for f in s.forces) == 7
+    assert sum(f.type == "cable_loop" for f in s.forces) == 4
     assert s.output["markers"][0] == {"body": "panel6", "marker": "centre", "quantities": ("x", "ry")}
     v = s.with_variant("yoke5frm_panel5frm")
     assert v.bodies["yoke"].modes == "em5_frm" and v.bodies["panel4"].modes == "em5_frm13"
@@ -182,3 +183,14 @@ def test_joint_and_force_checks(tmp_path):
 def test_missing_body_file(tmp_path):
     msg = error(tmp_path, BASE.replace(f'body = "{PANEL}"', 'body = "bodies/panel.toml"'))
     assert "bodies.panel1.body = 'bodies/panel.toml' does not exist" in msg
+
+
+def test_joint_table_and_spherical_components(tmp_path):
+    assert "[[joints]] #1 must be a table" in error(tmp_path, "joints = [1]\n" + BASE.split("[[joints]]")[0])
+    extra = ('[[joints]]\nname = "s"\ntype = "spherical"\nbody1 = "ground"\nbody2 = "panel1"\n'
+             'marker2 = "centre"\ncomponents = ["x", "z"]\n')
+    s = scene(tmp_path, BASE + extra)
+    assert s.joints[-1].components == ("x", "z") and s.joints[-1].marker1 is None
+    assert "components = ['w']" in error(tmp_path, BASE + extra.replace('["x", "z"]', '["w"]'))
+    assert "components applies to spherical joints" in error(
+        tmp_path, BASE.replace('axis = [1, 0, 0]', 'axis = [1, 0, 0]\ncomponents = ["x"]', 1))

@@ -7,6 +7,7 @@
     nomo reference CASE.toml [-o OUT.h5] [--set key=value ...] [--json]   a nodal reference solution
     nomo reduce BODY.toml [-o BODY.h5] [--exudyn BODY.npz] [--set key=value ...] [--json]   modal data
     nomo demo [-o DIR]                          the main job end to end on built-in defaults
+    nomo plan SCENE.toml [--variant NAME] [--cache DIR] [--json]   what a scene needs computed, and what is cached
 
 Every command validates its input before any work starts; errors name the
 input, the value and the fix, and exit with status 2. Run under `mpirun -n N`

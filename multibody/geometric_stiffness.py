@@ -110,8 +110,11 @@ class GeometricStiffening:
         return np.tensordot(L, self.matrices, axes=1)
 
     def buckling_factor(self, K: np.ndarray, L: np.ndarray) -> float:
-        """Smallest μ > 0 with det(K + μ K_geo(L)) = 0 (inf if none): the load multiple that buckles the reduced model."""
-        Kg = self.matrix(L)
+        """Smallest μ > 0 with det(K + μ K_geo(L)) = 0 (inf if none): the load multiple that buckles the reduced model.
+
+        A diagnostic of the validity monitor (it does not count as an evaluation of the effect).
+        """
+        Kg = np.tensordot(L, self.matrices, axes=1)
         if not np.any(Kg):
             return float("inf")
         import scipy.linalg

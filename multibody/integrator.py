@@ -46,6 +46,7 @@ from scipy.linalg import lapack
 
 from meshes.errors import ConvergenceError, InputError, NumericalError
 from multibody.events import locate
+from multibody.monitor import ValidityMonitor
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
 
@@ -64,14 +65,16 @@ class GeneralizedAlpha:
 
     dt (s); rho_inf in [0, 1]; tol: Newton tolerance (relative to the scales above); max_iterations per
     attempt; refresh_contraction: a step whose contraction θ exceeds it refreshes the matrix for the next;
-    max_halvings: how often a failed step may be halved; monitor: a ValidityMonitor or None; outputs:
+    max_halvings: how often a failed step may be halved; monitor: a ValidityMonitor, "default" (one with its
+    default limits, checking every 10 steps) or None (off); outputs:
     {name: function(state) -> array}; output_every: record every N steps (and the last); record_energy:
     energy history (system.energy) at the output steps; max_initial_gap: the largest joint gap (m) of the
     initial configuration that is closed by projection (beyond it: InputError).
     """
 
     def __init__(self, system, dt: float, rho_inf: float = 0.9, *, tol: float = 1e-10, max_iterations: int = 8,
-                 refresh_contraction: float = 0.02, max_halvings: int = 8, monitor=None, outputs: dict | None = None,
+                 refresh_contraction: float = 0.02, max_halvings: int = 8, monitor="default",
+                 outputs: dict | None = None,
                  output_every: int = 1, record_energy: bool = False, max_initial_gap: float | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise InputError(f"integrator: dt = {dt!r}: give a positive step in s (e.g. 1e-3)")
@@ -89,6 +92,10 @@ class GeneralizedAlpha:
         self.max_iterations = int(max_iterations)
         self.refresh_contraction = float(refresh_contraction)
         self.max_halvings = int(max_halvings)
+        if isinstance(monitor, str):
+            if monitor != "default":
+                raise InputError(f"integrator: monitor = {monitor!r}: give a ValidityMonitor, \"default\" or None")
+            monitor = ValidityMonitor()
         self.monitor = monitor
         self.outputs = dict(outputs or {})
         self.output_every = output_every

@@ -84,4 +84,4 @@ class ValidityMonitor:
         self.findings.append((float(t), body.name, kind, float(value), float(limit)))
         if (body.name, kind) not in self._warned:
             self._warned.add((body.name, kind))
-            warnings.warn(message, ValidityWarning, stacklevel=3)
+            warnings.warn(message, ValidityWarning, stacklevel=4)

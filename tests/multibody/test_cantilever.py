@@ -18,12 +18,16 @@ bar reduced by `nomo reduce` (clamped frame at the root, 4 eigenmodes and
 6 static modes of the tip loads, Rayleigh damping): the second reads a
 real modal data file, interface reference points and damping included.
 
-The last test (about 12 s: `nomo reduce` of the 15,075-DOF bar and 300 nodal steps) compares with the
-nodal transient reference (`nomo reference
-examples/reference/transient_cantilever.toml`): a 20 × 20 mm, 1 m steel
-cantilever with a suddenly applied 100 N tip force, ζ = 2 % Rayleigh
+The last tests (about 15 s: `nomo reduce` of the 15,075-DOF bar and 300
+nodal steps) compare with the nodal transient reference (`nomo reference
+examples/reference/transient_cantilever.toml`, 0.3 s): a 20 × 20 mm, 1 m
+steel cantilever with a suddenly applied 100 N tip force, ζ = 2 % Rayleigh
 damping between 15 and 100 Hz; the same bar reduced with 12 eigenmodes and
-the 6 static tip modes must stay within 2 % of the nodal tip history.
+the 6 static tip modes must stay within 2 % of the nodal tip history
+(measured 1.3 %, mostly from the clamp: the example fixes the root face by
+Dirichlet conditions, the reduction's clamped frame its rigid fit). With the
+same clamp in both (slow test) the difference falls with the modes kept to
+below 1e-4.
 """
 from __future__ import annotations
 
@@ -86,14 +90,12 @@ def run_tip(data, force, h, T, every):
 
 def _compare(data, F0, f_hz, t_ramp, T, hs):
     force = ramp_and_harmonic(F0, f_hz, t_ramp)
-    every = int(round(1e-3 / hs[-1]))
     errs = []
     for h in hs:
         res = run_tip(data, force, h, T, int(round(1e-3 / h)))
         ref = modal_reference(data, force, res.t)
         errs.append(np.abs(res.outputs["tip"] - ref).max() / np.abs(ref).max())
         assert res.max_constraint < 1e-12, f"the base moved: max |g| = {res.max_constraint:.3g}"
-    del every
     return np.array(errs), res
 
 
@@ -156,25 +158,68 @@ def test_reduced_bar_matches_linear_modal_model(small_bar):
     assert 1.7 < p < 2.4, f"observed order {p:.2f} (errors {errs})"
 
 
-def test_within_two_percent_of_the_nodal_transient_reference(tmp_path):
-    """Tip history of the modal model (12 eigenmodes + 6 static modes) vs `nomo reference` (15,075 DOFs)."""
+@pytest.fixture(scope="module")
+def full_bar(tmp_path_factory):
+    """The bar of examples/reference/transient_cantilever.toml (size 0.01 hexahedra, 15,075 DOFs) reduced with a
+    clamped root: 12 eigenmodes + 6 static tip modes, the reference's Rayleigh pair."""
     zeta, f1, f2 = 0.02, 15.0, 100.0
     w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
     alpha, beta = 2 * zeta * w1 * w2 / (w1 + w2), 2 * zeta / (w1 + w2)     # reference.analyses.transient
-    body = tmp_path / "bar.toml"
+    folder = tmp_path_factory.mktemp("full_bar")
+    body = folder / "bar.toml"
     body.write_text(BAR_BODY.format(size=0.01, eigen=12, alpha=repr(alpha), beta=repr(beta)))
-    run_nomo(["reduce", body, "-o", tmp_path / "bar.h5", "--quiet"])
-    ref_file = tmp_path / "reference.h5"
-    case = os.path.join(ROOT, "examples", "reference", "transient_cantilever.toml")
-    run_nomo(["reference", case, "-o", ref_file, "--set", "analysis.t_end=0.3", "--set", "analysis.field_every=100000",
+    run_nomo(["reduce", body, "-o", folder / "bar.h5", "--quiet"])
+    return read_modal_data(str(folder / "bar.h5"))
+
+
+def _nodal_reference(case_text: str, folder):
+    case = folder / "case.toml"
+    case.write_text(case_text)
+    out = folder / "reference.h5"
+    run_nomo(["reference", case, "-o", out, "--set", "analysis.t_end=0.3", "--set", "analysis.field_every=100000",
               "--quiet"])
-    with h5py.File(ref_file, "r") as f:
-        t_ref = f["steps/time"][()]
-        u_ref = f["interfaces/tip/u"][()]
-    data = read_modal_data(str(tmp_path / "bar.h5"))
-    F = np.array([0.0, 100.0, 0.0])
-    res = run_tip(data, lambda t: F, 1e-3, t_ref[-1], 1)   # the reference's step: Newmark average acceleration
+    with h5py.File(out, "r") as f:
+        return f["steps/time"][()], f["interfaces/tip/u"][()]
+
+
+def _tip_error(data, modes, t_ref, u_ref):
+    """Max |u_y − u_y,ref| / max |u_y,ref| of the modal model with ``modes`` under the reference's load and step."""
+    body = flexible_body(data, "bar", modes=modes, damping=True)
+    sys = System([body])
+    root, tip = body.marker("root"), body.marker("tip")
+    sys.add_joint(FixedJoint("base", sys.ground.marker("base", root.point), root))
+    sys.add_force(MarkerLoad("F", tip, force=(0.0, 100.0, 0.0)))
+    x0 = tip.point
+    # the reference's step and scheme: Newmark average acceleration = generalised-α with ρ∞ = 1
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0, outputs={"tip": lambda st: st.marker(tip).position - x0}).run(
+        t_ref[-1])
     assert np.allclose(res.t, t_ref)
-    u = res.outputs["tip"]
-    err = np.abs(u[:, 1] - u_ref[:, 1]).max() / np.abs(u_ref[:, 1]).max()
+    u = res.outputs["tip"][:, 1]
+    return float(np.abs(u - u_ref[:, 1]).max() / np.abs(u_ref[:, 1]).max())
+
+
+EXAMPLE = os.path.join(ROOT, "examples", "reference", "transient_cantilever.toml")
+
+
+def test_within_two_percent_of_the_nodal_transient_reference(full_bar, tmp_path):
+    """The issue's criterion: the example as written (root face clamped by Dirichlet conditions) vs the modal
+    model (the reduction clamps the root's rigid fit, Bᵀu = 0, which lets the face warp: about 1 % of the
+    history, the rest of the difference)."""
+    with open(EXAMPLE) as fh:
+        t_ref, u_ref = _nodal_reference(fh.read(), tmp_path)
+    err = _tip_error(full_bar, None, t_ref, u_ref)
     assert err < 0.02, f"tip displacement differs from the nodal reference by {100 * err:.2f} % of its peak"
+
+
+@pytest.mark.slow
+def test_modal_model_converges_to_the_nodal_reference(full_bar, tmp_path):
+    """With the same clamp as the reduction's frame (kind = "interface") the nodal and modal models differ only
+    by the modes left out: 2 eigenmodes 2.7 %, 4 eigenmodes 0.4 %, 12 eigenmodes 0.03 %, + 6 static < 0.01 %."""
+    with open(EXAMPLE) as fh:
+        text = fh.read()
+    assert 'kind = "dirichlet"' in text
+    t_ref, u_ref = _nodal_reference(text.replace('kind = "dirichlet"', 'kind = "interface"'), tmp_path)
+    errs = {n: _tip_error(full_bar, modes, t_ref, u_ref)
+            for n, modes in (("2 eigen", 2), ("4 eigen", 4), ("12 eigen", 12), ("12 eigen + 6 static", None))}
+    assert errs["2 eigen"] > errs["4 eigen"] > errs["12 eigen"] > errs["12 eigen + 6 static"], errs
+    assert errs["4 eigen"] < 0.01 and errs["12 eigen + 6 static"] < 1e-3, errs

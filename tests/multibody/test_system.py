@@ -45,12 +45,10 @@ def test_counters_and_constraint_drift_of_a_panel_chain():
         assert res.max_constraint < 1e-9 * L, f"max |g| = {res.max_constraint:.3g} m"
         assert res.newton_constraint < 1e-7, f"max |g| at the Newton iterates = {res.newton_constraint:.3g} m"
         out[h] = res.max_velocity_constraint
-        half = len(res.t) // 2
         assert res.ms_per_step > 0
     rate = math.log(out[2e-3] / out[1e-3]) / math.log(2.0)
     assert 1.5 < rate < 2.6, f"velocity-level drift {out}: observed order {rate:.2f}"
     assert out[1e-3] < 1e-3, f"max |G w| = {out[1e-3]:.3g} m/s"
-    del half
 
 
 # ------------------------------------------------------------------ effects
@@ -291,10 +289,14 @@ def test_monitor_warns_on_large_deformation():
     sys.add_joint(FixedJoint("base", sys.ground.marker("base", root.point), root))
     sys.add_force(MarkerLoad("push", body.marker("tip"), force=(0, 0, 100.0)))
     mon = ValidityMonitor(every=10)
-    with pytest.warns(ValidityWarning, match="displacement"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ValidityWarning)
         res = GeneralizedAlpha(sys, 1e-3, monitor=mon).run(0.3)
+    messages = [str(w.message) for w in caught if issubclass(w.category, ValidityWarning)]
+    assert any("interface displacement" in m for m in messages) and any("interface rotation" in m for m in messages)
+    assert len(messages) == 2                                              # once per body and kind
     assert res.monitor_maxima["beam"]["displacement"] > 0.05 * body.size
-    assert any(f[2] == "displacement" for f in res.warnings)
+    assert {f[2] for f in res.warnings} == {"displacement", "rotation"}
     # a small load raises nothing
     sys2 = System([flexible_body(data, "beam")])
     root2 = sys2.bodies[0].marker("root")

@@ -1,0 +1,78 @@
+"""Symmetric block storage for the eigen solve: the same operator, the same eigenpairs.
+
+Body: the steel bar of tests/reduction/bodies.py (6,405 DOFs). Products of the SBAIJ copy equal
+the AIJ matrix's to round-off (1e-14 relative: the same sums in another order); the eigen solve on
+the copies gives the AIJ solve's frequencies to 1e-10 (both converge to tol 1e-10 in the residual,
+eigenvalue errors ~ residual²).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from meshes.errors import InputError
+from reduction.eigen import solve_eigen
+from reduction.eigenmodes import rigid_body_modes
+from reduction.symmetric_storage import symmetric_copy
+from tests.conftest import run_python
+from tests.reduction.bodies import bar
+
+
+@pytest.fixture(scope="module")
+def body():
+    return bar()
+
+
+def test_products_equal_and_block_size_kept(body):
+    for A in (body.K, body.M):
+        S = symmetric_copy(A)
+        assert S.getType().endswith("sbaij") and S.getBlockSize() == A.getBlockSize() == 3
+        x = A.createVecRight()
+        x.setRandom()
+        y, z = A.createVecLeft(), A.createVecLeft()
+        A.mult(x, y)
+        S.mult(x, z)
+        z.axpy(-1.0, y)
+        assert z.norm() < 1e-14 * y.norm()
+        S.destroy()
+
+
+def test_eigen_solve_same_frequencies_in_both_storages(body):
+    rig = rigid_body_modes(body.M, body.coords, K=body.K)
+    f = [solve_eigen(body.K, body.M, 6, deflation=rig.vectors, storage=s).frequencies_hz for s in ("aij", "sbaij")]
+    print("aij vs sbaij:", np.abs(f[1] / f[0] - 1).max())
+    assert np.abs(f[1] / f[0] - 1).max() < 1e-10
+
+
+def test_wrong_inputs_named(body):
+    with pytest.raises(InputError, match="storage = 'dense'"):
+        solve_eigen(body.K, body.M, 2, storage="dense")
+    S = symmetric_copy(body.K)
+    with pytest.raises(InputError, match="AIJ matrix"):
+        symmetric_copy(S)
+
+
+SNIPPET = """
+from mpi4py import MPI
+from petsc4py import PETSc
+from reduction.symmetric_storage import symmetric_copy
+from tests.reduction.bodies import bar
+b = bar()
+S = symmetric_copy(b.K)
+x = b.K.createVecRight(); x.set(1.0); r0, r1 = x.getOwnershipRange()
+x.setValues(range(r0, r1), [1.0 + 1e-3 * i for i in range(r0, r1)]); x.assemble()
+y, z = b.K.createVecLeft(), b.K.createVecLeft()
+b.K.mult(x, y); S.mult(x, z); z.axpy(-1.0, y)
+err = z.norm() / y.norm()
+if MPI.COMM_WORLD.rank == 0:
+    print("RESULT", err, S.getType())
+"""
+
+
+@pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="runs its own 2-rank job")
+def test_two_ranks_same_products():
+    out = run_python(SNIPPET, ranks=2).stdout
+    line = [s for s in out.splitlines() if s.startswith("RESULT")][-1].split()
+    assert line[2] == "mpisbaij" and float(line[1]) < 1e-14, line

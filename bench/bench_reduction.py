@@ -61,6 +61,29 @@ def load() -> str:
     return f"load average {one:.2f} (1 min), {five:.2f} (5 min)"
 
 
+def other_cores(seconds: float = 2.0) -> float:
+    """Cores kept busy by other processes, measured from /proc/stat while this one sleeps.
+
+    The load average lags by minutes and counts this benchmark's own work; this does not.
+    """
+    def sample():
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:]]
+        return sum(v), v[3] + v[4]             # total, idle + iowait
+    try:
+        t0, i0 = sample()
+        time.sleep(seconds)
+        t1, i1 = sample()
+    except OSError:
+        return float("nan")
+    return (1.0 - (i1 - i0) / max(t1 - t0, 1)) * (os.cpu_count() or 1)
+
+
+def quiet_line() -> tuple[float, str]:
+    busy = other_cores()
+    return busy, f"other processes busy on {busy:.2f} of {os.cpu_count()} cores; {load()}"
+
+
 def build(size: float):
     from mpi4py import MPI
 
@@ -184,8 +207,10 @@ def main(argv=None) -> int:
     info = system_info()
     result["system"] = info
     print(format_info(info))
+    busy, line = quiet_line()
+    result["other_cores_start"] = busy
     print(f"cores {os.cpu_count()}; BLAS threads in this process: OPENBLAS_NUM_THREADS="
-          f"{os.environ.get('OPENBLAS_NUM_THREADS')}; {load()}")
+          f"{os.environ.get('OPENBLAS_NUM_THREADS')}; {line}")
 
     t = time.perf_counter()
     bf, model = build(size)
@@ -227,9 +252,11 @@ def main(argv=None) -> int:
     del model
 
     if not args.skip_reduce:
-        print(f"\n3. nomo reduce {BODY} --set mesh.size={size} on {', '.join(map(str, args.ranks))} rank(s); {load()}")
-        if os.getloadavg()[0] >= 1.0:
-            print("   warning: the machine is not idle (load >= 1): the parallel timings are not meaningful")
+        busy, line = quiet_line()
+        result["other_cores_reduce"] = busy
+        print(f"\n3. nomo reduce {BODY} --set mesh.size={size} on {', '.join(map(str, args.ranks))} rank(s); {line}")
+        if busy > 0.2:
+            print("   warning: the machine is not idle: the parallel timings are not meaningful")
         runs = {}
         with tempfile.TemporaryDirectory() as tmp:
             for r in args.ranks:

@@ -69,7 +69,8 @@ class GeneralizedAlpha:
     default limits, checking every 10 steps) or None (off); outputs:
     {name: function(state) -> array}; output_every: record every N steps (and the last); record_energy:
     energy history (system.energy) at the output steps; max_initial_gap: the largest joint gap (m) of the
-    initial configuration that is closed by projection (beyond it: InputError).
+    initial configuration that is closed by projection (default 5 % of the largest body size; beyond it:
+    InputError).
     """
 
     def __init__(self, system, dt: float, rho_inf: float = 0.9, *, tol: float = 1e-10, max_iterations: int = 8,
@@ -115,7 +116,7 @@ class GeneralizedAlpha:
             sys.assemble()
         self.t = float(t0)
         x, w = sys.x0.copy(), sys.w0.copy()
-        gap_limit = (1e-3 * sys.length_scale) if self.max_initial_gap is None else self.max_initial_gap
+        gap_limit = (0.05 * sys.length_scale) if self.max_initial_gap is None else self.max_initial_gap
         g0, _ = sys.constraints(self.t, x, with_jacobian=False)
         self.initial_gap = float(np.abs(g0).max(initial=0.0))
         if self.initial_gap > gap_limit:
@@ -130,6 +131,12 @@ class GeneralizedAlpha:
         self._allocate()
         self._refresh = True
         self._last = None
+        self._t0, self._n = self.t, 0
+        self.counters = Counters()
+        self.events = []
+        self.newton_constraint = 0.0
+        state = self.accepted_state()
+        self._event_values = [float(e.function(self.t, state)) for e in sys.events]
 
     def _allocate(self) -> None:
         sys = self.system
@@ -334,43 +341,19 @@ class GeneralizedAlpha:
         wall = time.perf_counter()
         self.initialize(t0)
         sys = self.system
-        self.events: list = []
         n_steps = int(math.ceil((t_end - t0) / self.dt - 1e-9))
         rec = _Recorder(self)
         rec.record(self.accepted_state())
-        state = self.accepted_state()
-        ev_values = [float(e.function(self.t, state)) for e in sys.events]
         success, message = True, f"reached t = {t0 + n_steps * self.dt:.6g} s"
         monitor_every = self.monitor.every if self.monitor is not None else 0
         try:
             for n in range(1, n_steps + 1):
-                t_target = t0 + n * self.dt
-                stop = False
-                h_try = t_target - self.t
-                halvings = 0
-                while self.t < t_target - 1e-9 * self.dt:
-                    h = min(h_try, t_target - self.t)
-                    if not self._step(h):
-                        self.counters.rejected_steps += 1
-                        halvings += 1
-                        if halvings > self.max_halvings:
-                            raise ConvergenceError(
-                                f"t = {self.t:.6g} s: Newton did not converge even with the step halved "
-                                f"{self.max_halvings} times (h = {h:.3g} s, tol {self.tol:g}); reduce dt, check "
-                                "for a singular configuration or a force element without its jacobian")
-                        h_try = 0.5 * h
-                        continue
-                    if sys._tracked_angles:
-                        sys.update_angle_memory(self.accepted_state())
-                    ev_values, stop = self._check_events(ev_values)
-                    h_try = t_target - self.t
-                    if stop:
-                        break
+                go_on = self.step()
                 if monitor_every and n % monitor_every == 0:
                     self.monitor.check(self.accepted_state(), sys)
-                if n % self.output_every == 0 or n == n_steps or stop:
+                if n % self.output_every == 0 or n == n_steps or not go_on:
                     rec.record(self.accepted_state())
-                if stop:
+                if not go_on:
                     message = f"stopped by event '{self.events[-1][1]}' at t = {self.t:.6g} s"
                     break
         except (ConvergenceError, NumericalError) as exc:
@@ -379,8 +362,41 @@ class GeneralizedAlpha:
         result = rec.result(success, message)
         result.wall_time = time.perf_counter() - wall
         if not success:
-            raise ConvergenceError(message)
+            err = ConvergenceError(message)
+            err.result = result            # the histories up to the failure
+            raise err
         return result
+
+    def step(self) -> bool:
+        """Advance one step of dt on the grid t0 + n dt (after initialize or run).
+
+        A step whose Newton iteration fails is taken in halved sub-steps; events are located and acted on
+        inside. Returns False when a terminal event stopped the motion. The state is accepted_state().
+        """
+        sys = self.system
+        self._n += 1
+        t_target = self._t0 + self._n * self.dt
+        h_try = t_target - self.t
+        halvings = 0
+        while self.t < t_target - 1e-9 * self.dt:
+            h = min(h_try, t_target - self.t)
+            if not self._step(h):
+                self.counters.rejected_steps += 1
+                halvings += 1
+                if halvings > self.max_halvings:
+                    raise ConvergenceError(
+                        f"t = {self.t:.6g} s: Newton did not converge even with the step halved "
+                        f"{self.max_halvings} times (h = {h:.3g} s, tol {self.tol:g}); reduce dt, check "
+                        "for a singular configuration or a force element without its jacobian")
+                h_try = 0.5 * h
+                continue
+            if sys._tracked_angles:
+                sys.update_angle_memory(self.accepted_state())
+            self._event_values, stop = self._check_events(self._event_values)
+            h_try = t_target - self.t
+            if stop:
+                return False
+        return True
 
 
 class _Recorder:

@@ -33,13 +33,15 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import h5py
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, flexible_body
+from multibody import (FixedJoint, GeneralizedAlpha, MarkerLoad, System, ValidityMonitor, ValidityWarning,
+                       flexible_body)
 from reduction.modal_data import read_modal_data
 from tests.conftest import ROOT, run_nomo
 from tests.multibody.bodies import cantilever_data
@@ -156,6 +158,36 @@ def test_reduced_bar_matches_linear_modal_model(small_bar):
     assert errs[-1] < 5e-3, f"tip history differs by {errs[-1]:.2e} of its peak at h = 1e-4 s"
     p = np.polyfit(np.log(hs), np.log(errs), 1)[0]
     assert 1.7 < p < 2.4, f"observed order {p:.2f} (errors {errs})"
+
+
+def test_reduced_bar_buckling_factor_is_eulers(tmp_path):
+    """`nomo reduce` with geometric_stiffness = true: an axial tip compression P = 0.3 P_E gives the validity
+    monitor's load factor 1/μ (K + μ K_geo(L) singular, L = the tip load) ≈ P / P_E, P_E = π²EI/(4L²) of the
+    clamped-free bar (6,909 N); the 0.05 m mesh's FE buckling load lies within 1 % of it. At 0.6 P_E the monitor
+    warns (loads above half the buckling load), with geometric stiffening on or off."""
+    body_file = tmp_path / "bar.toml"
+    body_file.write_text(BAR_BODY.format(size=0.05, eigen=4, alpha=3.2782, beta=5.5358e-5).replace(
+        "[options]", "[options]\ngeometric_stiffness = true"))
+    run_nomo(["reduce", body_file, "-o", tmp_path / "bar.h5", "--quiet"])
+    data = read_modal_data(str(tmp_path / "bar.h5"))
+    assert "tip.Fz" in data.geometric_stiffness_cases and "omega_xx" in data.geometric_stiffness_cases
+    P_E = math.pi ** 2 * 210e9 * (0.02 ** 4 / 12) / (4 * 1.0 ** 2)
+    for fraction, on in ((0.3, True), (0.6, False)):
+        body = flexible_body(data, "bar", damping=True, geometric_stiffening=on)
+        sys = System([body])
+        root, tip = body.marker("root"), body.marker("tip")
+        sys.add_joint(FixedJoint("base", sys.ground.marker("base", root.point), root))
+        sys.add_force(MarkerLoad("P", tip, force=(0.0, 0.0, -fraction * P_E)))
+        mon = ValidityMonitor(every=5)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ValidityWarning)
+            GeneralizedAlpha(sys, 1e-3, monitor=mon).run(0.02)
+        factor = mon.maxima["bar"]["load_factor"]
+        assert abs(factor / fraction - 1) < 0.01, f"load factor {factor:.4f} at P = {fraction} P_E"
+        warned = [str(w.message) for w in caught if issubclass(w.category, ValidityWarning)]
+        assert bool(warned) == (fraction > 0.5), warned
+        if warned:
+            assert "geometric stiffening is off" in warned[0]
 
 
 @pytest.fixture(scope="module")

@@ -336,3 +336,14 @@ def test_input_errors_name_the_input_and_the_fix():
     s2.add_joint(SphericalJoint("ball", s2.ground.marker("far", (0.5, 0, 0)), b.marker("root")))
     with pytest.raises(InputError, match="joint 'ball' is open by 0.5"):
         GeneralizedAlpha(s2, 1e-3).run(0.01)
+
+
+def test_step_by_step_equals_run():
+    """initialize() + step() walks the same grid as run() (a solve_ivp-like stepping interface)."""
+    res = GeneralizedAlpha(pendulum(0.5), 2e-3, rho_inf=0.8).run(0.2)
+    integ = GeneralizedAlpha(pendulum(0.5), 2e-3, rho_inf=0.8)
+    integ.initialize(0.0)
+    while integ.t < 0.2 - 1e-12:
+        assert integ.step()
+    assert abs(integ.t - 0.2) < 1e-12 and integ.counters.steps == 100
+    assert np.abs(integ.x - res.x[-1]).max() < 1e-15

@@ -6,6 +6,7 @@ ast; only numbers, t, + − * / **, and the functions below are allowed.
 from __future__ import annotations
 
 import ast
+import functools
 import math
 from dataclasses import dataclass
 
@@ -51,5 +52,10 @@ class TimeFunction:
         return tf
 
     def __call__(self, t: float) -> float:
-        return float(eval(compile(self.text, "<time function>", "eval"), {"__builtins__": {}},
-                          {"t": float(t), **_FUNCS, **_CONSTS}))
+        return float(eval(_compiled(self.text), {"__builtins__": {}}, {"t": float(t), **_FUNCS, **_CONSTS}))
+
+
+@functools.lru_cache(maxsize=256)
+def _compiled(text: str):
+    # Parsed and checked once in TimeFunction.parse; compiled once here (called every time step).
+    return compile(text, "<time function>", "eval")

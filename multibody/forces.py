@@ -38,12 +38,16 @@ class ForceElement(Protocol):
     def evaluate(self, t: float, state) -> np.ndarray: ...
 
 
-def _as_function(value, name: str, what: str) -> Callable[[float], np.ndarray]:
+def _as_function(value, name: str, what: str) -> Callable[[float], np.ndarray] | None:
+    """A function of t from a constant 3-vector or a callable (None stays None)."""
     if value is None:
         return None
     if callable(value):
         return value
-    arr = np.asarray(value, dtype=float).reshape(3)
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"force element '{name}': {what} = {value!r}: give three finite components or a "
+                         "function of t returning them")
     return lambda t: arr
 
 

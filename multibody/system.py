@@ -365,7 +365,7 @@ class System:
 
         res (n_w + n_c,): res[:n_w] = M ẇ + h + K q + D q̇ − f + Gᵀλ, res[n_w:] = g(x, t).
         G (n_c, n_w) is overwritten in its nonzero blocks (allocate it zero once).
-        Returns (state, [M per group], K_geo {body index: (m, m)}).
+        Returns (state, [M per group], {body name: K_geo (m, m)} of the bodies with geometric stiffening).
         """
         nw = self.n_w
         rw = res[:nw]

@@ -92,7 +92,9 @@ def build(size: float):
     from reference.model import build_model
 
     bf = load_body_file(os.path.join(ROOT, BODY), {"mesh.size": size})
-    return bf, build_model(_case_for(bf), MPI.COMM_WORLD, allow_free=True)
+    model = build_model(_case_for(bf), MPI.COMM_WORLD, allow_free=True)
+    model.K, model.M    # assembled on first use: here, not inside the first timed solve
+    return bf, model
 
 
 def to_csr(A):

@@ -31,6 +31,7 @@ import tomllib
 from dataclasses import dataclass, field
 
 from meshes.errors import InputError
+from reference.input_checks import boolean as _bool, known_keys as _known, number as _number, set_dotted as _set_dotted
 from reference.case import Case, parse_case
 
 FRAMES = ("buckens", "clamped")
@@ -115,40 +116,6 @@ def load_body_file(path: str, overrides: dict | None = None) -> BodyFile:
     for key, value in (overrides or {}).items():
         _set_dotted(raw, key, value)
     return parse_body_file(raw, source=path, text=text)
-
-
-def _set_dotted(raw: dict, key: str, value) -> None:
-    parts = key.split(".")
-    d = raw
-    for p in parts[:-1]:
-        d = d.setdefault(p, {})
-        if not isinstance(d, dict):
-            raise InputError(f"--set {key}: '{p}' is not a table")
-    d[parts[-1]] = value
-
-
-def _known(src, table, keys, where):
-    if not isinstance(table, dict):
-        raise InputError(f"{src}: {where} must be a table")
-    for k in table:
-        if k not in keys:
-            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
-
-
-def _number(src, where, value, *, positive=False, nonnegative=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
-    if positive and not value > 0:
-        raise InputError(f"{src}: {where} = {value!r}: must be positive")
-    if nonnegative and value < 0:
-        raise InputError(f"{src}: {where} = {value!r}: must not be negative")
-    return float(value)
-
-
-def _bool(src, where, value) -> bool:
-    if not isinstance(value, bool):
-        raise InputError(f"{src}: {where} = {value!r}: must be true or false")
-    return value
 
 
 def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile:

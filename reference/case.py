@@ -15,6 +15,7 @@ import tomllib
 from dataclasses import dataclass, field
 
 from meshes.errors import InputError
+from reference.input_checks import known_keys as _known, set_dotted as _set_dotted
 from reference.constraints import Support
 from reference.interfaces import COMPONENTS
 from reference.materials import material
@@ -105,12 +106,6 @@ def _vec3(src, key, value) -> tuple[float, float, float]:
     return tuple(out)
 
 
-def _known(src, table: dict, keys, where: str):
-    for k in table:
-        if k not in keys:
-            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
-
-
 def load_case(path: str, overrides: dict | None = None) -> Case:
     """Read and validate a case file. ``overrides``: {dotted.key: value} (e.g. from --set)."""
     if not os.path.isfile(path):
@@ -123,16 +118,6 @@ def load_case(path: str, overrides: dict | None = None) -> Case:
     for key, value in (overrides or {}).items():
         _set_dotted(raw, key, value)
     return parse_case(raw, source=path)
-
-
-def _set_dotted(raw: dict, key: str, value) -> None:
-    parts = key.split(".")
-    d = raw
-    for p in parts[:-1]:
-        d = d.setdefault(p, {})
-        if not isinstance(d, dict):
-            raise InputError(f"--set {key}: '{p}' is not a table")
-    d[parts[-1]] = value
 
 
 def parse_case(raw: dict, source: str = "case") -> Case:

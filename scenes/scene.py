@@ -14,6 +14,7 @@ import tomllib
 from dataclasses import dataclass, field
 
 from meshes.errors import InputError
+from reference.input_checks import known_keys as _known, number as _number
 
 SCENE_SCHEMA_VERSION = 1
 EFFECTS = ("flexibility", "geometric_stiffening", "second_order", "structural_damping", "gravity")
@@ -143,24 +144,6 @@ class Scene:
 
 def _names(d) -> str:
     return ", ".join(d) if d else "none"
-
-
-def _known(src, table, keys, where):
-    if not isinstance(table, dict):
-        raise InputError(f"{src}: {where} must be a table")
-    for k in table:
-        if k not in keys:
-            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
-
-
-def _number(src, where, value, *, positive=False, nonnegative=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
-    if positive and not value > 0:
-        raise InputError(f"{src}: {where} = {value!r}: must be positive")
-    if nonnegative and value < 0:
-        raise InputError(f"{src}: {where} = {value!r}: must not be negative")
-    return float(value)
 
 
 def _vec3(src, where, value) -> tuple[float, float, float]:

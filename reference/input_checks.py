@@ -1,0 +1,45 @@
+"""Checks shared by the TOML input files (case, body and scene files).
+
+Each raises InputError naming the file, the key, the value and what is expected.
+"""
+from __future__ import annotations
+
+import math
+
+from meshes.errors import InputError
+
+
+def set_dotted(raw: dict, key: str, value) -> None:
+    """Apply a ``--set a.b.c=value`` override to a parsed TOML tree."""
+    parts = key.split(".")
+    d = raw
+    for p in parts[:-1]:
+        d = d.setdefault(p, {})
+        if not isinstance(d, dict):
+            raise InputError(f"--set {key}: '{p}' is not a table")
+    d[parts[-1]] = value
+
+
+def known_keys(src, table, keys, where) -> None:
+    """``table`` is a table whose keys are all in ``keys``."""
+    if not isinstance(table, dict):
+        raise InputError(f"{src}: {where} must be a table")
+    for k in table:
+        if k not in keys:
+            raise InputError(f"{src}: unknown key '{k}' in {where} (known: {', '.join(keys)})")
+
+
+def number(src, where, value, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
+    if positive and not value > 0:
+        raise InputError(f"{src}: {where} = {value!r}: must be positive")
+    if nonnegative and value < 0:
+        raise InputError(f"{src}: {where} = {value!r}: must not be negative")
+    return float(value)
+
+
+def boolean(src, where, value) -> bool:
+    if not isinstance(value, bool):
+        raise InputError(f"{src}: {where} = {value!r}: must be true or false")
+    return value

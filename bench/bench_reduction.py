@@ -79,6 +79,21 @@ def other_cores(seconds: float = 2.0) -> float:
     return (1.0 - (i1 - i0) / max(t1 - t0, 1)) * (os.cpu_count() or 1)
 
 
+def touch_memory(gb: float) -> float:
+    """Write ``gb`` GB once and free it; returns the seconds it took.
+
+    On this kind of virtual machine memory a process touches for the first time costs ~1.5 s
+    per GB (measured: 5 GB in 7.2 s, the same again 0.5 s), which would be charged to whichever
+    solver runs first; touching it up front takes that artefact out of every timing below.
+    """
+    import numpy as np
+
+    t = time.perf_counter()
+    a = np.ones(int(gb * 1e9) // 8)
+    del a
+    return time.perf_counter() - t
+
+
 def quiet_line() -> tuple[float, str]:
     busy = other_cores()
     return busy, f"other processes busy on {busy:.2f} of {os.cpu_count()} cores; {load()}"
@@ -198,6 +213,8 @@ def main(argv=None) -> int:
     p.add_argument("--skip-scipy", action="store_true")
     p.add_argument("--skip-reduce", action="store_true")
     p.add_argument("--json", metavar="OUT.json", help="also write every number to this file")
+    p.add_argument("--touch-gb", type=float, default=None,
+                   help="memory written once before timing (default: 6 GB, 1 GB with --quick; 0: none)")
     args = p.parse_args(argv)
     size = args.size if args.size is not None else (QUICK_SIZE if args.quick else DEFAULT_SIZE)
     if not (size > 0 and args.modes >= 1 and args.tol > 0):
@@ -214,6 +231,10 @@ def main(argv=None) -> int:
     print(f"cores {os.cpu_count()}; BLAS threads in this process: OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS')}; {line}")
 
+    gb = args.touch_gb if args.touch_gb is not None else (1.0 if args.quick else 6.0)
+    if gb > 0:
+        result["touch_s"] = touch_memory(gb)
+        print(f"memory warm-up: {gb:g} GB touched in {result['touch_s']:.1f} s (untimed; see touch_memory)")
     t = time.perf_counter()
     bf, model = build(size)
     n_dofs = model.eb.n_dofs

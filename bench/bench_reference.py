@@ -48,7 +48,7 @@ def run(case, extra, ranks, out):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--panel-size", type=float, default=0.06, help="panel element size in m (0.07: 84k DOFs, 0.06: >100k, Q2 hex)")
+    p.add_argument("--panel-size", type=float, default=0.058, help="panel element size in m (0.06: 98.6k DOFs, 0.058: 107.7k, Q2 hex)")
     p.add_argument("--skip-panel", action="store_true")
     args = p.parse_args(argv)
     from scenes.system_info import format_info, system_info

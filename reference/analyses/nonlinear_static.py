@@ -105,9 +105,9 @@ class NonlinearStaticProblem:
         self.f_dead = dfx.new_petsc_vec(model.eb.V)
         follower_by_iface: dict[str, PETSc.Vec] = {}
         for ld in model.case.loads:
-            scale = ld.time(0.0)
-            if scale == 0.0:
-                continue
+            # Static: the loads as written; time functions are the transient history only
+            # (as in model.load_vector() for the linear analyses).
+            scale = 1.0
             vec = model.interfaces[ld.interface].load_vector(ld.vector6)
             if ld.follower:
                 if ld.interface in follower_by_iface:

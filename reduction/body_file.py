@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 
 from meshes.errors import InputError
 from reference.input_checks import boolean as _bool, known_keys as _known, number as _number, set_dotted as _set_dotted
+from reference.input_checks import read_toml
 from reference.case import Case, parse_case
 
 FRAMES = ("buckens", "clamped")
@@ -105,14 +105,7 @@ class BodyFile:
 
 def load_body_file(path: str, overrides: dict | None = None) -> BodyFile:
     """Read and validate a body file. ``overrides``: {dotted.key: value} (from --set)."""
-    if not os.path.isfile(path):
-        raise InputError(f"body file '{path}' does not exist")
-    with open(path, "rb") as fh:
-        text = fh.read().decode("utf-8", errors="replace")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    raw, text = read_toml(path, "body file")
     for key, value in (overrides or {}).items():
         _set_dotted(raw, key, value)
     return parse_body_file(raw, source=path, text=text)

@@ -43,3 +43,18 @@ def boolean(src, where, value) -> bool:
     if not isinstance(value, bool):
         raise InputError(f"{src}: {where} = {value!r}: must be true or false")
     return value
+
+
+def read_toml(path: str, kind: str) -> tuple[dict, str]:
+    """(parsed tree, text) of a TOML input file; ``kind`` names it in errors ("case file")."""
+    import os
+    import tomllib
+
+    if not os.path.isfile(path):
+        raise InputError(f"{kind} '{path}' does not exist")
+    with open(path, "rb") as fh:
+        text = fh.read().decode("utf-8", errors="replace")
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None

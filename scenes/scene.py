@@ -10,11 +10,11 @@ from __future__ import annotations
 import fnmatch
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 
 from meshes.errors import InputError
 from reference.input_checks import known_keys as _known, number as _number
+from reference.input_checks import read_toml
 
 SCENE_SCHEMA_VERSION = 1
 EFFECTS = ("flexibility", "geometric_stiffening", "second_order", "structural_damping", "gravity")
@@ -205,14 +205,7 @@ def _placement(src, where, t) -> Placement:
 
 def load_scene(path: str) -> Scene:
     """Read and check the scene file ``path`` (body files it names are read, not reduced)."""
-    if not os.path.isfile(path):
-        raise InputError(f"scene file '{path}' does not exist")
-    with open(path, "rb") as fh:
-        text = fh.read().decode("utf-8", errors="replace")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    raw, text = read_toml(path, "scene file")
     return parse_scene(raw, source=path, text=text)
 
 

@@ -11,6 +11,7 @@ The equations and the code names: docs/multibody.md.
 """
 from multibody.bodies import Body, Ground, Marker, MarkerDef, flexible_body, rigid_body
 from multibody.events import Event
+from multibody.cables import CableLoop
 from multibody.forces import ForceElement, MarkerLoad, RotationalSpringDamper, SpringDamper
 from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia
@@ -22,7 +23,7 @@ from multibody.state import State
 from multibody.system import System, rotation_about
 
 __all__ = [
-    "Body", "BodyInertia", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
+    "Body", "BodyInertia", "CableLoop", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
     "GeometricStiffening", "Ground", "Joint", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
     "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
     "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",

@@ -126,6 +126,7 @@ class GeneralizedAlpha:
                              "agree, or raise max_initial_gap to let the projection close it")
         x, w, _ = sys.project(self.t, x, w)
         self.x, self.w = x, w
+        sys.initialise_forces(State(sys, self.t, x, w))
         self.wd, self.lam = sys.consistent_accelerations(self.t, x, w)
         self.a = self.wd.copy()
         self._allocate()

@@ -182,7 +182,11 @@ class System:
                 j.define_frames(state.marker(j.marker1).orientation, state.marker(j.marker2).orientation)
         self._refresh_batch_frames()
         self.assembled = True
-        state = State(self, 0.0, self.x0, self.w0)
+        self.initialise_forces(State(self, 0.0, self.x0, self.w0))
+
+    def initialise_forces(self, state: State) -> None:
+        """Let force elements read the assembled state (free lengths, initial angles): at assembly and again
+        after the integrator has closed the joints (elements that measure their reference then re-measure)."""
         for f in self.forces:
             init = getattr(f, "initialise", None)
             if init is not None:

@@ -18,13 +18,14 @@ from multibody.inertia import BodyInertia
 from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
 from multibody.joints import FixedJoint, Joint, PrismaticJoint, RevoluteJoint, SphericalJoint
 from multibody.monitor import ValidityMonitor, ValidityWarning
+from multibody.motors import JointMotor
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
 from multibody.system import System, rotation_about
 
 __all__ = [
     "Body", "BodyInertia", "CableLoop", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
-    "GeometricStiffening", "Ground", "Joint", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
+    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
     "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
     "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
     "rotation_about",

@@ -12,10 +12,11 @@ The equations and the code names: docs/multibody.md.
 from multibody.bodies import Body, Ground, Marker, MarkerDef, flexible_body, rigid_body
 from multibody.events import Event
 from multibody.cables import CableLoop
-from multibody.forces import ForceElement, MarkerLoad, RotationalSpringDamper, SpringDamper
+from multibody.forces import ConstantTorque, ForceElement, MarkerLoad, RotationalSpringDamper, SpringDamper
 from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia
 from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
+from multibody.latches import Latch
 from multibody.joints import FixedJoint, Joint, PrismaticJoint, RevoluteJoint, SphericalJoint
 from multibody.monitor import ValidityMonitor, ValidityWarning
 from multibody.motors import JointMotor
@@ -24,8 +25,8 @@ from multibody.state import State
 from multibody.system import System, rotation_about
 
 __all__ = [
-    "Body", "BodyInertia", "CableLoop", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
-    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
+    "Body", "BodyInertia", "CableLoop", "ConstantTorque", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
+    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
     "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
     "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
     "rotation_about",

@@ -200,3 +200,14 @@ class RotationalSpringDamper:
     def potential_energy(self, t, state) -> float:
         dphi = state.joint_angle(self.joint) - self.rest_angle
         return 0.5 * self.k * dphi ** 2 - self.tau0 * dphi
+
+
+class ConstantTorque(RotationalSpringDamper):
+    """A constant torque τ₀ (N·m) at a revolute joint: on side 2 about the axis, −τ₀ on side 1 — the
+    RotationalSpringDamper with k = c = 0 (no Jacobian; potential energy −τ₀ (φ − φ_initial))."""
+
+    def __init__(self, name: str, joint, torque: float):
+        super().__init__(name, joint, 0.0, 0.0, torque=torque)
+
+    def jacobian(self, t, state):
+        return None

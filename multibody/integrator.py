@@ -335,8 +335,12 @@ class GeneralizedAlpha:
         return [float(e.function(self.t, state)) for e in sys.events], stop
 
     # ================================================================ run
-    def run(self, t_end: float, t0: float = 0.0) -> SimulationResult:
-        """Integrate from t0 to t_end (rounded up to whole steps); the SimulationResult."""
+    def run(self, t_end: float, t0: float = 0.0, progress=None) -> SimulationResult:
+        """Integrate from t0 to t_end (rounded up to whole steps); the SimulationResult.
+
+        progress: optional ``progress(t, n, n_steps)`` called after every step (cheap: it decides itself when
+        to print).
+        """
         if not (t_end > t0):
             raise InputError(f"run: t_end = {t_end!r} must be after t0 = {t0!r}")
         wall = time.perf_counter()
@@ -354,6 +358,8 @@ class GeneralizedAlpha:
                     self.monitor.check(self.accepted_state(), sys)
                 if n % self.output_every == 0 or n == n_steps or not go_on:
                     rec.record(self.accepted_state())
+                if progress is not None:
+                    progress(self.t, n, n_steps)
                 if not go_on:
                     message = f"stopped by event '{self.events[-1][1]}' at t = {self.t:.6g} s"
                     break

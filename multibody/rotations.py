@@ -16,6 +16,8 @@ small arrays of a multibody step.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -197,3 +199,14 @@ def frame_with_axis(axis, axis_index: int = 2) -> np.ndarray:
     F[:, (axis_index + 1) % 3] = b
     F[:, (axis_index + 2) % 3] = c
     return F
+
+
+def rotation_vector_of(A: np.ndarray) -> np.ndarray:
+    """The rotation vector θ (rad, |θ| <= π) with exp(skew(θ)) = A (the inverse of rotation_vector_to_matrix)."""
+    p = matrix_to_quaternion(A)
+    if p[0] < 0:
+        p = -p
+    s = float(np.linalg.norm(p[1:]))
+    if s < 1e-12:
+        return 2.0 * p[1:]
+    return 2.0 * math.atan2(s, float(p[0])) * p[1:] / s

@@ -8,6 +8,7 @@
     nomo reduce BODY.toml [-o BODY.h5] [--exudyn BODY.npz] [--set key=value ...] [--json]   modal data
     nomo demo [-o DIR]                          the main job end to end on built-in defaults
     nomo plan SCENE.toml [--variant NAME] [--cache DIR] [--json]   what a scene needs computed, and what is cached
+    nomo simulate SCENE.toml [-o DIR] [--variant NAME] [--set key=value ...] [--json]   compute what is missing, run
 
 Every command validates its input before any work starts; errors name the
 input, the value and the fix, and exit with status 2. Run under `mpirun -n N`
@@ -23,12 +24,12 @@ from meshes.errors import InputError, NomoError
 
 def _parser() -> argparse.ArgumentParser:
     from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd, reduce_cmd, reference_cmd
-    from scenes.commands import plan_cmd
+    from scenes.commands import plan_cmd, simulate_cmd
 
     p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
                                 "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd, plan_cmd):
+    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd, plan_cmd, simulate_cmd):
         mod.register(sub)
     return p
 

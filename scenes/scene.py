@@ -24,12 +24,15 @@ AXIS_JOINTS = ("revolute", "prismatic")
 FORCE_TYPES = ("spring_damper", "torsion_spring", "constant_torque", "cable_loop", "motor", "latch", "point_force")
 PROFILES = ("smooth_step", "ramp")
 OUTPUT_QUANTITIES = ("hinge_angles", "cable_forces", "latch_times", "joint_forces", "modal_coordinates")
-MARKER_QUANTITIES = ("x", "y", "z", "rx", "ry", "rz")
+# x..rz: the marker's motion in the inertial frame (displacement from t = 0 and rotation vector of
+# Q Q₀ᵀ); ex..erz: its elastic motion in the body frame (U q, Θ q: the paper's "flexible displacements")
+MARKER_QUANTITIES = ("x", "y", "z", "rx", "ry", "rz", "ex", "ey", "ez", "erx", "ery", "erz")
 GROUND = "ground"
 DEFAULT_MODES = "default"       # the body file's [modes] as written
 
-TOP_KEYS = ("scene", "output", "ground", "bodies", "mode_sets", "joints", "forces",
+TOP_KEYS = ("scene", "output", "solver", "ground", "bodies", "mode_sets", "joints", "forces",
             "variants")
+SOLVER_KEYS = ("dt", "rho_inf", "tol")
 SCENE_KEYS = ("title", "t_end", "effects", "gravity")
 OUTPUT_KEYS = ("dt", "quantities", "markers")
 RIGID_KEYS = ("kind", "mass", "com", "inertia", "markers", "position", "orientation")
@@ -41,9 +44,9 @@ FORCE_KEYS = {
     "spring_damper": ("name", "type", "body1", "marker1", "body2", "marker2", "stiffness", "damping", "length"),
     "torsion_spring": ("name", "type", "joint", "stiffness", "damping", "angle0_deg"),
     "constant_torque": ("name", "type", "joint", "torque"),
-    "cable_loop": ("name", "type", "strands", "pretension", "stiffness", "damping"),
+    "cable_loop": ("name", "type", "strands", "hinges", "radii", "pretension", "stiffness", "damping"),
     "motor": ("name", "type", "joint", "start", "profile"),
-    "latch": ("name", "type", "joint", "angle_deg", "stiffness", "damping"),
+    "latch": ("name", "type", "joint", "angle_deg", "stiffness", "damping", "capture_deg"),
     "point_force": ("name", "type", "body", "marker", "force", "time"),
 }
 PROFILE_KEYS = ("type", "duration", "angle_deg")
@@ -124,6 +127,8 @@ class Scene:
     forces: tuple[Force, ...]
     variants: dict
     text: str = field(default="", repr=False)
+    solver: dict = field(default_factory=dict)     # dt (s), rho_inf, tol: the integrator's fixed step
+    ground_markers: dict = field(default_factory=dict)   # name -> (x, y, z) m, inertial
 
     def with_variant(self, name: str | None) -> "Scene":
         """The scene with variant ``name``'s mode sets put on its bodies (None: as written)."""
@@ -137,7 +142,8 @@ class Scene:
             bodies[body] = FlexibleBody(b.name, b.body_file, b.body_file_arg, ms, b.overrides, b.effects,
                                         b.placement, b.interfaces)
         return Scene(self.source, self.title, self.t_end, self.output, self.gravity, self.effects, bodies,
-                     self.mode_sets, self.joints, self.forces, self.variants, self.text)
+                     self.mode_sets, self.joints, self.forces, self.variants, self.text, self.solver,
+                     self.ground_markers)
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -278,9 +284,29 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
     forces = _forces(src, raw.get("forces", []), bodies, ground_markers, joints, t_end)
     variants = _variants(src, raw.get("variants", {}), bodies, mode_sets)
     output = _output(src, raw.get("output", {}), bodies, t_end)
+    solver = _solver(src, raw.get("solver", {}), output, t_end)
     _check_mode_sets(src, bodies, mode_sets, variants)
     return Scene(source, title, t_end, output, gravity, effects, bodies, dict(mode_sets), joints, forces, variants,
-                 text)
+                 text, solver, ground_markers)
+
+
+def _solver(src, t, output, t_end) -> dict:
+    """[solver]: the integrator's fixed step dt (default: output.dt), ρ∞ (0.9) and Newton tolerance (1e-8)."""
+    _known(src, t, SOLVER_KEYS, "[solver]")
+    dt = _number(src, "solver.dt", t.get("dt", output["dt"]), positive=True)
+    if dt > output["dt"] * (1 + 1e-9):
+        raise InputError(f"{src}: solver.dt = {dt} s is longer than output.dt = {output['dt']} s; the outputs are "
+                         "taken at steps: make solver.dt <= output.dt")
+    ratio = output["dt"] / dt
+    if abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise InputError(f"{src}: output.dt = {output['dt']} s is not a whole multiple of solver.dt = {dt} s; "
+                         f"e.g. solver.dt = {output['dt'] / math.ceil(ratio):g}")
+    rho = _number(src, "solver.rho_inf", t.get("rho_inf", 0.9))
+    if not 0.0 <= rho <= 1.0:
+        raise InputError(f"{src}: solver.rho_inf = {rho}: must lie in [0, 1] (1: no numerical damping, 0.9: "
+                         "mild damping of unresolved modes)")
+    tol = _number(src, "solver.tol", t.get("tol", 1e-8), positive=True)
+    return {"dt": dt, "rho_inf": rho, "tol": tol, "output_every": int(round(ratio))}
 
 
 def _markers(src, where, t) -> dict:
@@ -540,6 +566,7 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
                 p["angle_deg"] = _number(src, f"{where} angle_deg", t["angle_deg"])
                 p["stiffness"] = _number(src, f"{where} stiffness", t["stiffness"], positive=True)
                 p["damping"] = _number(src, f"{where} damping", t.get("damping", 0.0), nonnegative=True)
+                p["capture_deg"] = _number(src, f"{where} capture_deg", t.get("capture_deg", 0.0), nonnegative=True)
         elif ft == "motor":
             p["joint"] = _joint_ref(src, where, t, joints, ("revolute", "prismatic"))
             p["start"] = _number(src, f"{where} start", t.get("start", 0.0), nonnegative=True)
@@ -577,11 +604,27 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
             else:
                 p["time"] = {"type": "constant"}
         elif ft == "cable_loop":
-            strands = t.get("strands")
-            if not isinstance(strands, list) or not strands:
-                raise InputError(f"{src}: {where} needs strands = [[\"body.marker\", \"body.marker\"], ...]")
-            p["strands"] = tuple(_strand(src, f"{where} strand {k + 1}", s, bodies, joints)
-                                 for k, s in enumerate(strands))
+            strands, hinges = t.get("strands"), t.get("hinges")
+            if (strands is None) == (hinges is None):
+                raise InputError(f"{src}: {where}: give either hinges = [\"J1\", \"J2\"] with radii = [r1, r2] "
+                                 "(a loop clamped to pulleys on two neighbouring hinges) or strands = "
+                                 "[[\"body.marker\", \"body.marker\"], ...] (strands over frictionless pulleys)")
+            if strands is not None:
+                if not isinstance(strands, list) or not strands:
+                    raise InputError(f"{src}: {where} needs strands = [[\"body.marker\", \"body.marker\"], ...]")
+                p["strands"] = tuple(_strand(src, f"{where} strand {k + 1}", s, bodies, joints)
+                                     for k, s in enumerate(strands))
+                if "radii" in t:
+                    raise InputError(f"{src}: {where}: radii belong to a loop over hinge pulleys (hinges = ...); "
+                                     "remove radii")
+            else:
+                p["hinges"] = _hinge_pair(src, where, hinges, joints)
+                radii = t.get("radii")
+                if (not isinstance(radii, list) or len(radii) != 2
+                        or not all(isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0 for r in radii)):
+                    raise InputError(f"{src}: {where} radii = {radii!r}: give the two pulley radii in m, e.g. "
+                                     "radii = [0.05, 0.05] (a 2 : 1 pair makes the second hinge turn twice as fast)")
+                p["radii"] = (float(radii[0]), float(radii[1]))
             p["pretension"] = _number(src, f"{where} pretension", t.get("pretension", 0.0), nonnegative=True)
             if "stiffness" not in t:
                 raise InputError(f"{src}: {where} needs stiffness, the axial stiffness of a strand in N/m")
@@ -589,6 +632,23 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
             p["damping"] = _number(src, f"{where} damping", t.get("damping", 0.0), nonnegative=True)
         out.append(Force(name, ft, p))
     return tuple(out)
+
+
+def _hinge_pair(src, where, hinges, joints) -> tuple[str, str]:
+    by = {j.name: j for j in joints}
+    if not (isinstance(hinges, list) and len(hinges) == 2 and all(isinstance(h, str) for h in hinges)):
+        raise InputError(f"{src}: {where} hinges = {hinges!r}: give two revolute joint names, e.g. "
+                         "hinges = [\"h1\", \"h2\"]")
+    for h in hinges:
+        if h not in by:
+            raise InputError(f"{src}: {where} hinges names joint '{h}', which is not defined (joints: {_names(by)})")
+        if by[h].type != "revolute":
+            raise InputError(f"{src}: {where}: hinge '{h}' is a {by[h].type} joint; the pulleys sit on revolute joints")
+    j1, j2 = by[hinges[0]], by[hinges[1]]
+    if hinges[0] == hinges[1] or not ({j1.body1, j1.body2} & {j2.body1, j2.body2}) - {GROUND}:
+        raise InputError(f"{src}: {where}: hinges '{hinges[0]}' and '{hinges[1]}' share no body; a loop runs along "
+                         "the body between two neighbouring hinges")
+    return hinges[0], hinges[1]
 
 
 def _strand(src, where, s, bodies, joints):

@@ -1,0 +1,488 @@
+"""Simulate a scene: compute the artifacts its plan lacks, build the multibody system, run, write results.
+
+    scene (TOML) ─► plan (scenes/plan.py: modal data per body, keyed by content hash)
+                 ─► missing modal data computed (reduction.reduce_body) into the cache
+                 ─► System (multibody): bodies, joints, force elements, events, effects as listed
+                 ─► GeneralizedAlpha, fixed step [solver].dt, outputs every [output].dt
+                 ─► DIR/results.h5, DIR/outputs.csv, DIR/plots/*.png, DIR/summary.json
+
+Only what the scene's effects call for is read or assembled: a body without ``flexibility`` is
+rigid with the file's mass properties; unit geometric stiffness matrices are used only with
+``geometric_stiffening``; structural damping only with ``structural_damping``; gravity only with
+``gravity``. The multibody run is serial (rank 0); the reductions run on all ranks.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from meshes.errors import InputError, NomoError
+from scenes.scene import GROUND, Scene
+
+#: bare --set keys and the table they belong to
+SET_ALIASES = {"t_end": "scene.t_end", "title": "scene.title", "effects": "scene.effects",
+               "gravity": "scene.gravity", "dt": "solver.dt", "rho_inf": "solver.rho_inf", "tol": "solver.tol"}
+
+
+def load_scene_with(path: str, overrides: dict | None = None, body_overrides: dict | None = None) -> Scene:
+    """The scene at ``path`` with ``--set`` overrides ({dotted key: value}) applied before it is checked, and
+    ``body_overrides`` ({body-file key: value}, e.g. {"mesh.size": 0.3}) added to every flexible body's
+    body-file overrides (so they reach the plan's content hashes and `nomo reduce --set`)."""
+    import dataclasses
+
+    from reference.input_checks import read_toml, set_dotted
+    from scenes.scene import parse_scene
+
+    if body_overrides:
+        sc = load_scene_with(path, overrides)
+        bodies = {n: (dataclasses.replace(b, overrides={**b.overrides, **body_overrides}) if b.kind == "flexible"
+                      else b) for n, b in sc.bodies.items()}
+        if not any(b.kind == "flexible" for b in bodies.values()):
+            raise InputError(f"--body-set: scene '{path}' has no flexible body to apply it to")
+        for n, b in bodies.items():
+            if b.kind == "flexible":
+                from reduction.body_file import load_body_file
+
+                load_body_file(b.body_file, b.overrides)        # the keys are checked here, before any work
+        return dataclasses.replace(sc, bodies=bodies)
+
+    raw, text = read_toml(path, "scene file")
+    for key, value in (overrides or {}).items():
+        dotted = SET_ALIASES.get(key, key)
+        if "." not in dotted:
+            raise InputError(f"--set {key}={value!r}: give a dotted key into the scene file (e.g. scene.t_end, "
+                             f"solver.dt, output.dt) or one of {', '.join(SET_ALIASES)}")
+        set_dotted(raw, dotted, value)
+    return parse_scene(raw, source=path, text=text)
+
+
+# ================================================================================= artifacts
+def ensure_modal_data(plan, scene: Scene, comm=None, progress=None) -> dict:
+    """{body name: modal data path}: every missing modal data file of ``plan`` computed into its cache.
+
+    Files are written under a temporary name and renamed, so an interrupted run leaves no partial file.
+    Bodies with equal artifacts (six panels from one body file) share one computation.
+    """
+    from mpi4py import MPI
+
+    from reduction.body_file import load_body_file
+    from reduction.modal_data import write_modal_data
+    from reduction.reduce_body import reduce_body
+
+    comm = comm or MPI.COMM_WORLD
+    say = progress or (lambda msg: None)
+    paths, done = {}, set()
+    for b in plan.bodies:
+        if b.kind != "flexible":
+            continue
+        art = b.modal_data
+        paths[b.body] = art.path
+        if art.hash in done or os.path.isfile(art.path):
+            continue
+        done.add(art.hash)
+        say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
+        bf = load_body_file(scene.bodies[b.body].body_file, b.overrides)
+        red = reduce_body(bf, comm, progress=progress, command_line=art.command or "")
+        error = None
+        if comm.rank == 0:
+            os.makedirs(os.path.dirname(art.path), exist_ok=True)
+            tmp = f"{art.path}.tmp-{os.getpid()}.h5"
+            try:
+                write_modal_data(tmp, red.data)
+                os.replace(tmp, art.path)
+            except Exception as exc:  # noqa: BLE001 - must reach every rank
+                error = NomoError(f"writing {art.path} failed: {type(exc).__name__}: {exc}")
+                if os.path.exists(tmp):
+                    os.remove(tmp)
+        error = comm.bcast(error, root=0)
+        if error is not None:
+            raise error
+        say(f"  -> {art.path}")
+    return paths
+
+
+# ================================================================================= the system
+@dataclass
+class Setup:
+    """The multibody system built from a scene and what reads it back."""
+
+    scene: Scene
+    system: object
+    bodies: dict                     # name -> multibody Body
+    joints: dict                     # name -> multibody Joint (revolute, spherical, ..., motors)
+    forces: dict                     # name -> force element
+    latches: dict                    # name -> Latch
+    motors: dict                     # name -> JointMotor
+    outputs: dict = field(default_factory=dict)      # name -> function(state) -> float
+    units: dict = field(default_factory=dict)        # output name -> unit
+    groups: dict = field(default_factory=dict)       # plot/CSV group -> [output names]
+
+
+def _placement_point(scene_body, body, marker: str) -> np.ndarray:
+    R = np.asarray(scene_body.placement.rotation, dtype=float)
+    return np.asarray(scene_body.placement.position, dtype=float) + R @ body.markers[marker].point
+
+
+def check_simulation(scene: Scene) -> None:
+    """What the integrator cannot do, found before anything is computed."""
+    if "second_order" in scene.effects or any("second_order" in getattr(b, "effects", ()) for b in
+                                              scene.bodies.values()):
+        raise InputError(f"{scene.source}: effect second_order: the multibody integrator has no quadratic "
+                         "deformation terms (model C) yet; remove it from the effects (the validity monitor warns "
+                         "where they would matter)")
+
+
+def build_system(scene: Scene, modal_paths: dict) -> Setup:
+    """The multibody System of ``scene`` (its variant applied already) with the modal data in ``modal_paths``."""
+    from multibody import (MarkerLoad, RevoluteJoint, RotationalSpringDamper, SphericalJoint, SpringDamper, System,
+                           flexible_body, rigid_body)
+    from multibody.joints import FixedJoint, PrismaticJoint
+
+    check_simulation(scene)
+    gravity = scene.gravity if "gravity" in scene.effects else None
+    sys = System(gravity=gravity)
+    bodies = {}
+    for name, b in scene.bodies.items():
+        if b.kind == "rigid":
+            body = rigid_body(name, b.mass, b.com, np.asarray(b.inertia), markers=dict(b.markers))
+        else:
+            eff = b.effects
+            body = flexible_body(modal_paths[name], name, flexible="flexibility" in eff,
+                                 damping="structural_damping" in eff and "flexibility" in eff,
+                                 geometric_stiffening="geometric_stiffening" in eff and "flexibility" in eff)
+        sys.add_body(body)
+        sys.set_initial(body, position=b.placement.position, orientation=np.asarray(b.placement.rotation))
+        bodies[name] = body
+
+    def marker(body_name, marker_name, joint_name, other=None):
+        if body_name == GROUND:
+            if marker_name is not None:
+                return sys.ground.markers.get(marker_name) or sys.ground.marker(
+                    marker_name, scene.ground_markers[marker_name])
+            ob, om = other
+            return sys.ground.marker(f"{joint_name}@ground", _placement_point(scene.bodies[ob], bodies[ob], om))
+        return bodies[body_name].marker(marker_name)
+
+    joints = {}
+    kinds = {"revolute": RevoluteJoint, "spherical": SphericalJoint, "fixed": FixedJoint, "prismatic": PrismaticJoint}
+    for j in scene.joints:
+        m1 = marker(j.body1, j.marker1, j.name, (j.body2, j.marker2))
+        m2 = marker(j.body2, j.marker2, j.name, (j.body1, j.marker1))
+        if j.type == "spherical":
+            joint = SphericalJoint(j.name, m1, m2, components=j.components)
+        elif j.type in ("revolute", "prismatic"):
+            joint = kinds[j.type](j.name, m1, m2, axis=j.axis)
+        else:
+            joint = kinds[j.type](j.name, m1, m2)
+        joints[j.name] = sys.add_joint(joint)
+
+    forces, latches, motors = {}, {}, {}
+    for f in scene.forces:
+        p = f.params
+        if f.type == "spring_damper":
+            el = SpringDamper(f.name, marker(p["body1"], p["marker1"], f.name), marker(p["body2"], p["marker2"], f.name),
+                              p["stiffness"], p["damping"], free_length=p["length"] or None)
+        elif f.type == "torsion_spring":
+            el = RotationalSpringDamper(f.name, joints[p["joint"]], p["stiffness"], p["damping"],
+                                        rest_angle=math.radians(p["angle0_deg"]))
+        elif f.type == "constant_torque":
+            el = RotationalSpringDamper(f.name, joints[p["joint"]], 0.0, 0.0, torque=p["torque"])
+        elif f.type == "cable_loop" and "hinges" in p:
+            from multibody.pulley_loops import PulleyLoop
+
+            el = PulleyLoop(f.name, joints[p["hinges"][0]], joints[p["hinges"][1]], *p["radii"], p["stiffness"],
+                            pretension=p["pretension"], damping=p["damping"])
+        elif f.type == "cable_loop":
+            from multibody.cables import CableLoop
+
+            strands = [(bodies[a].marker(ma), bodies[b].marker(mb)) for (a, ma), (b, mb) in p["strands"]]
+            el = CableLoop(f.name, strands, p["stiffness"], pretension=p["pretension"], damping=p["damping"])
+        elif f.type == "motor":
+            from multibody.motors import JointMotor
+
+            prof = p["profile"]
+            motor = JointMotor(f.name, joints[p["joint"]], p["start"], prof["type"], prof["duration"],
+                               math.radians(prof["angle_deg"]))
+            sys.add_joint(motor)
+            motors[f.name] = motor
+            continue
+        elif f.type == "latch":
+            from multibody.latches import Latch
+
+            latch = Latch(f.name, joints[p["joint"]], math.radians(p["angle_deg"]), p["stiffness"], p["damping"],
+                          capture=math.radians(p["capture_deg"]))
+            latch.attach(sys)
+            latches[f.name] = latch
+            continue
+        elif f.type == "point_force":
+            F = np.asarray(p["force"], dtype=float)
+            tf = p["time"]
+            if tf["type"] == "sine":
+                om, ph = 2.0 * math.pi * tf["frequency_hz"], math.radians(tf["phase_deg"])
+                fn = (lambda t, F=F, om=om, ph=ph: F * math.sin(om * t + ph))
+            else:
+                fn = (lambda t, F=F: F)
+            el = MarkerLoad(f.name, bodies[p["body"]].marker(p["marker"]), force=fn)
+        else:  # pragma: no cover - the scene checks types
+            raise InputError(f"{scene.source}: force '{f.name}': type {f.type} is not built")
+        sys.add_force(el)
+        forces[f.name] = el
+
+    # a latch on a motor-driven joint takes over: the motor gear unit is switched off when it engages
+    for latch in latches.values():
+        for motor in motors.values():
+            if motor.joint is latch.joint:
+                _release_on_latch(latch, motor)
+
+    setup = Setup(scene, sys, bodies, joints, forces, latches, motors)
+    _define_outputs(setup)
+    return setup
+
+
+def _release_on_latch(latch, motor) -> None:
+    ev = latch.event
+    inner = ev.action
+
+    def action(t, state, system, inner=inner):
+        out = inner(t, state, system) if inner is not None else None
+        motor.active = False
+        return out
+
+    ev.action = action
+
+
+# ================================================================================= outputs
+def _define_outputs(setup: Setup) -> None:
+    from multibody.joints import RevoluteJoint
+    from multibody.pulley_loops import PulleyLoop
+    from multibody.rotations import rotation_vector_of
+
+    sc, sys = setup.scene, setup.system
+    q = sc.output["quantities"]
+    out, units, groups = setup.outputs, setup.units, setup.groups
+
+    def add(group, name, fn, unit):
+        out[name] = fn
+        units[name] = unit
+        groups.setdefault(group, []).append(name)
+
+    if "hinge_angles" in q:
+        for j in setup.joints.values():
+            if isinstance(j, RevoluteJoint):
+                add("hinge_angles", f"angle.{j.name}", (lambda st, j=j: math.degrees(st.joint_angle(j))), "deg")
+    if "cable_forces" in q:
+        for name, el in setup.forces.items():
+            if isinstance(el, PulleyLoop):
+                add("cable_forces", f"cable.{name}.upper", (lambda st, el=el: el.tensions(st.t, st)[0]), "N")
+                add("cable_forces", f"cable.{name}.lower", (lambda st, el=el: el.tensions(st.t, st)[1]), "N")
+            elif hasattr(el, "tension") and type(el).__name__ == "CableLoop":
+                add("cable_forces", f"cable.{name}", (lambda st, el=el: el.tension(st.t, st)), "N")
+    if "joint_forces" in q:
+        for j in setup.joints.values():
+            if type(j).__name__ == "JointMotor":
+                continue
+            add("joint_forces", f"joint_force.{j.name}",
+                (lambda st, j=j: _reaction_norm(sys, st, j.name)), "N")
+    if "modal_coordinates" in q:
+        for name, b in setup.bodies.items():
+            for k in range(b.n_modes):
+                add(f"modal_coordinates.{name}", f"q.{name}.{k + 1}",
+                    (lambda st, b=b, k=k: float(st.body(b).q[k])), "kg^0.5 m")
+    for m in sc.output["markers"]:
+        body = setup.bodies[m["body"]]
+        mk = body.marker(m["marker"])
+        sys.add_output_marker(mk)
+        mdef = body.markers[m["marker"]]
+        label = f"{m['body']}.{m['marker']}"
+        ref = {}
+
+        def inertial(st, mk=mk, ref=ref):
+            ms = st.marker(mk)
+            if "p" not in ref:
+                ref["p"], ref["Q"] = ms.position.copy(), ms.orientation.copy()
+            return ms, ref
+
+        for qty in m["quantities"]:
+            axis = "xyz".index(qty[-1])
+            if qty in ("x", "y", "z"):
+                fn = (lambda st, a=axis, f=inertial: float(f(st)[0].position[a] - f(st)[1]["p"][a]))
+                unit = "m"
+            elif qty in ("rx", "ry", "rz"):
+                fn = (lambda st, a=axis, f=inertial:
+                      float(rotation_vector_of(f(st)[0].orientation @ f(st)[1]["Q"].T)[a]))
+                unit = "rad"
+            elif qty in ("ex", "ey", "ez"):
+                fn = (lambda st, a=axis, b=body, U=mdef.motion: float(U[a] @ st.body(b).q) if b.n_modes else 0.0)
+                unit = "m"
+            else:
+                fn = (lambda st, a=axis, b=body, U=mdef.motion: float(U[3 + a] @ st.body(b).q) if b.n_modes else 0.0)
+                unit = "rad"
+            add(f"marker.{label}", f"{label}.{qty}", fn, unit)
+
+
+def _reaction_norm(sys, state, name) -> float:
+    r = sys.joint_reactions(state).get(name)
+    return 0.0 if r is None else float(np.linalg.norm(r[2]))
+
+
+# ================================================================================= run
+@dataclass
+class Outcome:
+    setup: Setup
+    result: object
+    summary: dict
+    wall_s: float
+
+
+def run_setup(setup: Setup, progress=None, every_s: float = 10.0) -> Outcome:
+    """Integrate ``setup`` to the scene's t_end with progress lines every ``every_s`` s of wall time."""
+    from multibody import GeneralizedAlpha
+
+    sc = setup.scene
+    sv = sc.solver
+    integ = GeneralizedAlpha(setup.system, sv["dt"], rho_inf=sv["rho_inf"], tol=sv["tol"], outputs=setup.outputs,
+                             output_every=sv["output_every"])
+    wall = time.perf_counter()
+    last = [wall]
+
+    def report(t, n, n_steps):
+        now = time.perf_counter()
+        if progress is not None and (now - last[0] >= every_s or n == n_steps):
+            last[0] = now
+            c = integ.counters
+            progress(f"t = {t:9.3f} s of {sc.t_end:g} s ({100.0 * n / n_steps:5.1f} %), {c.steps} steps, "
+                     f"{c.newton_iterations} Newton iterations, {c.rejected_steps} rejected, "
+                     f"{len(integ.events)} events")
+
+    res = integ.run(sc.t_end, progress=report)
+    wall_s = time.perf_counter() - wall
+    return Outcome(setup, res, summarise(setup, res, wall_s), wall_s)
+
+
+def summarise(setup: Setup, res, wall_s: float) -> dict:
+    """The JSON summary: final joint angles, latch times, peaks, hinge spread, counters, drift, wall time."""
+    from multibody.joints import RevoluteJoint
+
+    final = {}
+    for j in setup.joints.values():
+        if isinstance(j, RevoluteJoint):
+            name = f"angle.{j.name}"
+            if name in res.outputs:
+                final[j.name] = float(res.outputs[name][-1])
+    latch_times = {}
+    for name, latch in setup.latches.items():
+        latch_times[latch.joint.name] = latch.time
+    peaks = {}
+    for name, v in res.outputs.items():
+        v = np.asarray(v, dtype=float)
+        if v.size:
+            k = int(np.argmax(np.abs(v)))
+            peaks[name] = {"value": float(v.flat[k]), "t": float(res.t[k]), "unit": setup.units.get(name, "")}
+    spread = _hinge_spread(setup, res)
+    c = res.counters.as_dict()
+    return {"scene": setup.scene.source, "title": setup.scene.title, "t_end": float(res.t[-1]),
+            "final_joint_angles_deg": final, "latch_times_s": latch_times, "peaks": peaks,
+            "hinge_spread": spread, "counters": c,
+            "drift": {"max_constraint": res.max_constraint, "max_velocity_constraint": res.max_velocity_constraint,
+                      "newton_constraint": res.newton_constraint, "initial_gap": res.initial_gap},
+            "events": [{"t": float(t), "event": e} for t, e in res.events],
+            "warnings": [str(w) for w in res.warnings],
+            "solver": {k: v for k, v in setup.scene.solver.items()}, "ms_per_step": res.ms_per_step,
+            "wall_s": wall_s}
+
+
+def _hinge_spread(setup: Setup, res) -> dict | None:
+    """How far apart the latched hinges are: the largest spread (max − min over the hinges that latch at the
+    same angle) of their angles over the run, in degrees, and when it occurred."""
+    groups = {}
+    for latch in setup.latches.values():
+        name = f"angle.{latch.joint.name}"
+        if name in res.outputs:
+            groups.setdefault(round(math.degrees(latch.angle), 6), []).append(name)
+    best = None
+    for angle, names in groups.items():
+        if len(names) < 2:
+            continue
+        A = np.column_stack([res.outputs[n] for n in names])
+        s = A.max(axis=1) - A.min(axis=1)
+        k = int(np.argmax(s))
+        if best is None or s[k] > best["max_deg"]:
+            best = {"max_deg": float(s[k]), "t": float(res.t[k]), "final_deg": float(s[-1]),
+                    "hinges": [n.split(".", 1)[1] for n in names], "latch_angle_deg": angle}
+    return best
+
+
+# ================================================================================= files
+def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plots: bool = True) -> list[str]:
+    """results.h5, outputs.csv, summary.json and plots/*.png in ``outdir``, staged and renamed into place."""
+    import json
+
+    import h5py
+
+    from scenes.outputs import staged_files
+
+    setup, res = outcome.setup, outcome.result
+    names = list(setup.outputs)
+    files = ["results.h5", "outputs.csv", "summary.json"]
+    png = [f"plots/{g.replace('.', '_')}.png" for g in setup.groups] if plots else []
+    dests = [os.path.join(outdir, f) for f in files + png]
+    from mpi4py import MPI
+
+    with staged_files(dests, comm=MPI.COMM_SELF) as tmp:
+        with h5py.File(tmp[0], "w") as h:
+            h.attrs["schema"] = "nomo-simulation/1"
+            h.attrs["scene"] = setup.scene.source
+            h.attrs["variant"] = variant or ""
+            h.attrs["summary"] = json.dumps(outcome.summary, default=float)
+            h["t"] = res.t
+            h["t"].attrs["unit"] = "s"
+            g = h.create_group("outputs")
+            for n in names:
+                d = g.create_dataset(n, data=np.asarray(res.outputs[n], dtype=float))
+                d.attrs["unit"] = setup.units.get(n, "")
+            st = h.create_group("states")
+            st["x"] = res.x
+            st["w"] = res.w
+            for b, (xs, ws) in res.layout.items():
+                st.attrs[f"{b}.x"] = [xs.start, xs.stop]
+                st.attrs[f"{b}.w"] = [ws.start, ws.stop]
+        with open(tmp[1], "w") as fh:
+            fh.write(",".join(["t [s]"] + [f"{n} [{setup.units.get(n, '')}]" for n in names]) + "\n")
+            cols = [res.t] + [np.asarray(res.outputs[n], dtype=float) for n in names]
+            for row in np.column_stack(cols):
+                fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
+        with open(tmp[2], "w") as fh:
+            json.dump(outcome.summary, fh, indent=2, default=float)
+        if plots:
+            _plots(setup, res, tmp[3:], variant)
+    return dests
+
+
+def _plots(setup: Setup, res, paths, variant) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    latch_t = [lt.time for lt in setup.latches.values() if lt.time is not None]
+    for (group, names), path in zip(setup.groups.items(), paths):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        for n in names:
+            ax.plot(res.t, res.outputs[n], label=n.split(".", 1)[1] if "." in n else n, lw=1)
+        for t in latch_t:
+            ax.axvline(t, color="0.8", lw=0.6, zorder=0)
+        units = sorted({setup.units.get(n, "") for n in names})
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"{group.replace('_', ' ')} [{', '.join(units)}]")
+        ax.set_title(f"{setup.scene.title}" + (f" ({variant})" if variant else ""))
+        if len(names) <= 12:
+            ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)

@@ -79,7 +79,7 @@ def test_library_scenes_load():
     assert motor.params["start"] == 250.0 and motor.params["joint"] == "root"
     assert sum(f.type == "latch" for f in s.forces) == 7
     assert sum(f.type == "cable_loop" for f in s.forces) == 6
-    assert s.output["markers"][0] == {"body": "panel6", "marker": "centre", "quantities": ("x", "ry")}
+    assert s.output["markers"][0] == {"body": "panel6", "marker": "centre", "quantities": ("ex", "ery")}
     v = s.with_variant("yoke5frm_panel5frm")
     assert v.bodies["yoke"].modes == "em5_frm" and v.bodies["panel4"].modes == "em5_frm13"
     bar = load_scene(path_for("antiroll_bar_lc4"))

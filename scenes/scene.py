@@ -568,10 +568,9 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
                 p["damping"] = _number(src, f"{where} damping", t.get("damping", 0.0), nonnegative=True)
                 p["capture_deg"] = _number(src, f"{where} capture_deg", t.get("capture_deg", 0.0), nonnegative=True)
         elif ft == "motor":
-            p["joint"] = _joint_ref(src, where, t, joints, ("revolute", "prismatic"))
+            p["joint"] = _joint_ref(src, where, t, joints, ("revolute",))
+            # a start at or after t_end is allowed: the motor holds the joint for the whole (shortened) run
             p["start"] = _number(src, f"{where} start", t.get("start", 0.0), nonnegative=True)
-            if p["start"] >= t_end:
-                raise InputError(f"{src}: {where} start = {p['start']} s is not before t_end = {t_end} s")
             prof = t.get("profile")
             if prof is None:
                 raise InputError(f"{src}: {where} needs profile = {{type = \"smooth_step\", duration = s, "

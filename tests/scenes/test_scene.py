@@ -158,9 +158,9 @@ def test_bad_numbers(tmp_path):
                                                                                             'mass = "two"'))
     assert "triangle inequality" in error(tmp_path, BASE.replace("[0.1, 0.1, 0.1]", "[0.1, 0.1, 1.0]"))
     assert "must not be the zero vector" in error(tmp_path, BASE.replace("axis = [1, 0, 0]", "axis = [0, 0, 0]", 1))
-    msg = error(tmp_path, BASE + '[[forces]]\ntype = "motor"\njoint = "root"\nstart = 20.0\n'
+    msg = error(tmp_path, BASE + '[[forces]]\ntype = "motor"\njoint = "root"\nstart = -20.0\n'
                                  'profile = {type = "smooth_step", duration = 5.0, angle_deg = 90.0}\n')
-    assert "start = 20.0 s is not before t_end = 10.0 s" in msg
+    assert "start = -20.0: must not be negative" in msg
     msg = error(tmp_path, BASE + '[[forces]]\ntype = "cable_loop"\nstiffness = -1.0\n'
                                  'strands = [["yoke.tip_b", "panel1.pulley_y0"]]\n')
     assert "stiffness = -1.0: must be positive" in msg

@@ -17,7 +17,7 @@ from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia
 from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
 from multibody.latches import Latch
-from multibody.joints import FixedJoint, Joint, PrismaticJoint, RevoluteJoint, SphericalJoint
+from multibody.joints import FixedJoint, Joint, PointJoint, PrismaticJoint, RevoluteJoint, SphericalJoint
 from multibody.monitor import ValidityMonitor, ValidityWarning
 from multibody.motors import JointMotor
 from multibody.result import Counters, SimulationResult
@@ -26,7 +26,7 @@ from multibody.system import System, rotation_about
 
 __all__ = [
     "Body", "BodyInertia", "CableLoop", "ConstantTorque", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
-    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PrismaticJoint",
+    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PointJoint", "PrismaticJoint",
     "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
     "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
     "rotation_about",

@@ -12,6 +12,7 @@ one inertial frame whose z axis is the joint ``axis``.
 joint       eqs   g
 ==========  ====  ==========================================================
 spherical   3     p₂ − p₁
+point       1–2   e_c·(p₂ − p₁), c in components (SphericalJoint(..., components=("x", "z")))
 revolute    5     p₂ − p₁;  z₁·x₂, z₁·y₂                (rotation about z)
 fixed       6     p₂ − p₁;  x₁·y₂, y₁·z₂, z₁·x₂
 prismatic   5     x₁·y₂, y₁·z₂, z₁·x₂;  d·x₁, d·y₁, d = p₂ − p₁  (sliding along z)
@@ -135,16 +136,83 @@ def _dot_rows(F1, F2, pairs, g, c1, c2, row0: int) -> None:
 _LOCK3 = ((0, 1), (1, 2), (2, 0))
 
 
+_AXES = ("x", "y", "z")
+
+
+def _components(name, components) -> tuple:
+    """The inertial components of a point constraint: a non-empty sequence of distinct "x", "y", "z"."""
+    try:
+        comps = tuple(str(c).lower() for c in components)
+    except TypeError:
+        comps = ()
+    if not comps or any(c not in _AXES for c in comps) or len(set(comps)) != len(comps):
+        raise InputError(f"joint '{name}': components = {components!r}: give distinct inertial axes from "
+                         "\"x\", \"y\", \"z\" (e.g. (\"x\", \"z\"): the point may slide along y)")
+    return comps
+
+
 class SphericalJoint(Joint):
-    """Ball joint: the markers coincide (3 equations)."""
+    """Ball joint: the markers coincide (3 equations).
+
+    ``components`` (default ("x", "y", "z")): the inertial translation components held, g_c = e_c·(p₂ − p₁)
+    with e_c the fixed inertial unit axes; a subset (e.g. ("x", "z"): the point slides freely along y) makes
+    the joint a :class:`PointJoint` of len(components) equations (one subclass per combination, so that the
+    system batches joints of equal shape together).
+    """
 
     n_equations = 3
     kind = "spherical"
+    components = _AXES
+
+    def __new__(cls, name=None, marker1=None, marker2=None, components=_AXES, axis=None):
+        if cls is SphericalJoint or cls is PointJoint:
+            comps = _components(name, components)
+            cls = SphericalJoint if (comps == _AXES and cls is SphericalJoint) else PointJoint.for_components(comps)
+        return object.__new__(cls)
+
+    def __init__(self, name: str, marker1: Marker, marker2: Marker, components=_AXES, axis=None):
+        comps = _components(name, components)
+        if comps != type(self).components:
+            raise InputError(f"joint '{name}': components = {components!r}, but {type(self).__name__} holds "
+                             f"{type(self).components}: create it as SphericalJoint(name, m1, m2, components)")
+        super().__init__(name, marker1, marker2, axis)          # an axis only orients the (unused) joint frames
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
         c1, c2 = _rows(len(joints), 3, 3)
         return p2 - p1, c1, c2
+
+
+class PointJoint(SphericalJoint):
+    """Point constraint on selected inertial translation components: g_c = e_c·(p₂ − p₁), c in components.
+
+    Made by ``SphericalJoint(name, m1, m2, components=(...))`` (or ``PointJoint(...)``) with a subset of
+    ("x", "y", "z"); each combination is its own subclass (fixed ``n_equations`` per class for the batches).
+    """
+
+    kind = "point"
+    components: tuple = ()
+    _index = np.zeros(0, dtype=int)
+    _classes: dict = {}
+
+    @classmethod
+    def for_components(cls, comps: tuple) -> type:
+        if comps not in PointJoint._classes:
+            idx = np.array([_AXES.index(c) for c in comps], dtype=int)
+            PointJoint._classes[comps] = type(f"PointJoint_{''.join(comps)}", (PointJoint,),
+                                              {"n_equations": len(comps), "components": comps, "_index": idx,
+                                               "__module__": __name__})
+        return PointJoint._classes[comps]
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k, idx = len(joints), cls._index
+        ne = len(idx)
+        c1, c2 = np.zeros((k, ne, 6)), np.zeros((k, ne, 6))
+        rows = np.arange(ne)
+        c1[:, rows, idx] = -1.0
+        c2[:, rows, idx] = 1.0
+        return (p2 - p1)[:, idx], c1, c2
 
 
 class RevoluteJoint(Joint):

@@ -1,0 +1,384 @@
+"""Our integrator against Exudyn, side by side in one run, on the same modal data: the hinged panel chain.
+
+    .venv/bin/python bench/bench_exudyn.py [--panels 1 2 4] [--modes 5 10 20] [--t-end 20] [--window 4]
+                                           [--ladder 4e-3 2e-3 1e-3 5e-4] [--quick] [--no-exudyn]
+
+The model (both codes): n = 1, 2, 4 free-free synthetic lattice panels (multibody.synthetic: 9 × 7 × 2
+point masses and bars, 2.0 × 1.5 × 0.025 m, 202 kg — the panel of multibody.benchmarks), m = 5, 10, 20
+free-free eigenmodes each (scipy eigh, Buckens/mean-axis frame, the six rigid modes left out,
+mass-normalised), stiffness-proportional Rayleigh damping β = 1e-4 s on the modal coordinates (same
+matrix D = β K_r in both), hinged edge to edge (the first to the ground, axes along y), released at rest,
+horizontal, under gravity g = −9.81 m/s² z. Generalised-α with ρ∞ = 0.9 in both, modified Newton.
+
+* ours: multibody.GeneralizedAlpha on multibody.benchmarks.panel_chain (Lie-group index 3; tol 1e-10;
+  validity monitor on, as in multibody.benchmarks);
+* Exudyn: exudyn.FEM.FEMinterface filled with the lattice nodes, the lumped (diagonal) mass matrix and
+  the stiffness (scipy CSR), our mode basis Ψ (3n × m) and ω², turned into ObjectFFRFreducedOrder by
+  ObjectFFRFreducedOrderInterface (no rounding of the reduced matrices) with Euler-parameter rigid nodes,
+  hinges ObjectJointRevoluteZ between MarkerSuperElementRigid on the 14 nodes of each edge face (equal
+  weights: the least-squares rigid fit our interfaces use) and a ground MarkerBodyRigid; its implicit
+  generalised-α solver (index 3, no Newmark), modified Newton, default Newton tolerances; the fast build
+  (``sys.exudynFast = True``) unless --exudyn-debug-build.
+
+Both record, every 0.02 s, each panel's frame (r, A) and modal coordinates q; the compared quantities are
+computed from those by the same code for both: every hinge angle (relative rotation about y of the two
+interface frames A R(Θq), Θ from the rigid fit) and the elastic displacement u = Φ_c q (body frame) of
+the free corner (x = 2, y = 0, z = 0) of the last panel.
+
+Accuracy: for each code, each Δt of the ladder is judged against a run of the SAME code at
+Δt_min / 4, over the first ``--window`` seconds (the chain of 2 or 4 panels is a chaotic multiple
+pendulum: over 20 s trajectories from any two step sizes separate, so a 20 s error says nothing about
+Δt; the window is also what keeps the full run near 30 min on 2 cores). The target: max hinge-angle
+error <= 1e-3 rad and max corner-deflection error <= 1 % of the reference's peak |u|. The largest Δt that
+meets it is then timed over the full --t-end (none meeting it: "—"); ms/step is also reported at
+Δt = 1e-3 s (window run).
+The two codes' refined runs are compared with each other (same quantities, same window).
+
+Threads: OPENBLAS_NUM_THREADS = OMP_NUM_THREADS = 1 (set below unless given) and Exudyn's
+parallel.numberOfThreads = 1: both codes run on one core.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):   # before numpy loads BLAS
+    os.environ.setdefault(_var, "1")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+
+from multibody.benchmarks import panel_chain  # noqa: E402
+from multibody.integrator import GeneralizedAlpha  # noqa: E402
+from multibody.rotations import quaternion_to_matrix, rotation_vector_to_matrix  # noqa: E402
+from multibody.synthetic import lattice, lattice_modal_data  # noqa: E402
+
+GRAVITY = (0.0, 0.0, -9.81)
+RHO_INF = 0.9
+BETA = 1e-4                 # stiffness-proportional Rayleigh damping (s), both codes
+OUT_DT = 0.02               # output period (s): a whole multiple of every ladder step
+ANGLE_TARGET = 1e-3         # rad
+DEFLECTION_TARGET = 1e-2    # of the reference's peak |u|
+
+
+# ------------------------------------------------------------------ the model, shared
+class PanelModel:
+    """The lattice panel and its modal data: nodes X (n, 3), diagonal mass, K, Ψ (3n, m), ω², interface
+    node sets and rigid-fit motions, the corner node."""
+
+    def __init__(self, n_modes: int, damping_beta: float = BETA):
+        self.n_modes = n_modes
+        self.lat = lattice((9, 7, 2), (2.0, 1.5, 0.025), mass=202.0, EA=2e7)   # = multibody.benchmarks
+        X = self.lat.nodes
+        self.faces = {"edge0": np.where(X[:, 0] < 1e-9)[0], "edge1": np.where(X[:, 0] > 2.0 - 1e-9)[0]}
+        self.data = lattice_modal_data(self.lat, self.faces, n_modes, rayleigh=(0.0, damping_beta),
+                                       title="lattice panel")
+        self.beta = damping_beta
+        self.X = X
+        self.Phi = np.array(self.data["/modes/shapes"])
+        self.omega2 = (2 * np.pi * np.asarray(self.data.frequencies_hz)) ** 2
+        self.motion = {k: np.array(self.data[f"/interfaces/{k}/motion"]) for k in self.faces}
+        self.point = {k: X[v].mean(axis=0) for k, v in self.faces.items()}
+        self.corner = int(np.where((X[:, 0] > 2.0 - 1e-9) & (X[:, 1] < 1e-9) & (X[:, 2] < 1e-9))[0][0])
+        self.Phi_corner = self.Phi[3 * self.corner:3 * self.corner + 3]
+
+
+def observables(model: PanelModel, t, A, q) -> dict:
+    """t (k,), A (k, n, 3, 3), q (k, n, m) -> hinge angles (k, n) rad, corner displacement (k, 3) m."""
+    n = A.shape[1]
+
+    def frame(i, name):
+        Th = np.einsum("am,km->ka", model.motion[name][3:], q[:, i])
+        return A[:, i] @ rotation_vector_to_matrix(Th)
+
+    angles = []
+    prev = None
+    for i in range(n):
+        Q0 = frame(i, "edge0")
+        R = Q0 if prev is None else np.swapaxes(prev, 1, 2) @ Q0
+        angles.append(np.unwrap(np.arctan2(R[:, 0, 2], R[:, 0, 0])))
+        prev = frame(i, "edge1")
+    return {"t": np.asarray(t), "angles": np.stack(angles, axis=1), "corner": q[:, -1] @ model.Phi_corner.T}
+
+
+def compare(a: dict, ref: dict, t_max: float | None = None) -> dict:
+    """Max errors of a against ref at their common output times (up to t_max)."""
+    ta, tr = np.round(a["t"] / OUT_DT).astype(int), np.round(ref["t"] / OUT_DT).astype(int)
+    common, ia, ir = np.intersect1d(ta, tr, return_indices=True)
+    if t_max is not None:
+        keep = common * OUT_DT <= t_max + 1e-9
+        ia, ir = ia[keep], ir[keep]
+    da = np.abs(a["angles"][ia] - ref["angles"][ir]).max()
+    peak = np.linalg.norm(ref["corner"][ir], axis=1).max()
+    du = np.linalg.norm(a["corner"][ia] - ref["corner"][ir], axis=1).max()
+    return {"angle": float(da), "corner": float(du), "corner_rel": float(du / peak), "peak": float(peak)}
+
+
+def meets(err: dict) -> bool:
+    return err["angle"] <= ANGLE_TARGET and err["corner_rel"] <= DEFLECTION_TARGET
+
+
+# ------------------------------------------------------------------ ours
+def run_ours(model: PanelModel, n_panels: int, dt: float, t_end: float) -> dict:
+    sys_ = panel_chain(n_panels, model.data, model.n_modes, gravity=GRAVITY, damping=True)
+    integ = GeneralizedAlpha(sys_, dt, RHO_INF, output_every=max(1, int(round(OUT_DT / dt))))
+    t0 = time.perf_counter()
+    res = integ.run(t_end)
+    wall = time.perf_counter() - t0
+    if not res.success:
+        raise RuntimeError(f"ours, {n_panels} x {model.n_modes}, dt {dt}: {res.message}")
+    bodies = [res.body(f"panel{i + 1}") for i in range(n_panels)]
+    A = np.stack([quaternion_to_matrix(b["p"]) for b in bodies], axis=1)
+    q = np.stack([b["q"] for b in bodies], axis=1)
+    obs = observables(model, res.t, A, q)
+    c = res.counters
+    obs.update(wall=wall, steps=c.steps, newton=c.newton_iterations / c.steps, max_g=res.max_constraint)
+    return obs
+
+
+# ------------------------------------------------------------------ Exudyn
+def import_exudyn(fast: bool = True):
+    """The exudyn module or None (it is optional)."""
+    if fast and "exudyn" not in sys.modules:
+        sys.exudynFast = True
+    try:
+        import exudyn
+        import exudyn.FEM  # noqa: F401
+        import exudyn.itemInterface  # noqa: F401
+    except ImportError as exc:
+        print(f"exudyn is not importable ({exc}): running our side only")
+        return None
+    return exudyn
+
+
+class ExudynChain:
+    """The chain built in Exudyn from the model (FEMinterface -> ObjectFFRFreducedOrderInterface)."""
+
+    def __init__(self, exu, model: PanelModel, n_panels: int):
+        from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
+        import exudyn.itemInterface as eii
+
+        self.exu, self.model, self.n = exu, model, n_panels
+        fem = FEMinterface()
+        fem.nodes = {"Position": model.X.copy()}
+        fem.massMatrix = sp.csr_matrix(model.lat.mass_matrix())
+        fem.stiffnessMatrix = sp.csr_matrix(model.lat.stiffness_matrix())
+        fem.modeBasis = {"matrix": model.Phi.copy(), "type": "NormalModes"}
+        fem.eigenValues = model.omega2.copy()
+        cms = ObjectFFRFreducedOrderInterface(fem, roundMassMatrix=0, roundStiffnessMatrix=0)
+        self.cms = cms
+        self.SC = exu.SystemContainer()
+        mbs = self.mbs = self.SC.AddSystem()
+        ground = mbs.AddObject(eii.ObjectGround())
+        prev = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localPosition=list(model.point["edge0"])))
+        step = model.point["edge1"] - model.point["edge0"]
+        # the joint's z axis along y: columns of R are the joint axes in marker coordinates
+        R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+        self.sensors = []
+        for i in range(n_panels):
+            d = cms.AddObjectFFRFreducedOrder(mbs, positionRef=list(i * step), gravity=list(GRAVITY),
+                                              stiffnessProportionalDamping=model.beta)
+            body = d["oFFRFreducedOrder"]
+            mk = {}
+            for name, nodes in model.faces.items():
+                mk[name] = mbs.AddMarker(eii.MarkerSuperElementRigid(
+                    bodyNumber=body, meshNodeNumbers=[int(k) for k in nodes],
+                    weightingFactors=[1.0 / nodes.size] * nodes.size, offset=[0.0, 0.0, 0.0]))
+            mbs.AddObject(eii.ObjectJointRevoluteZ(markerNumbers=[prev, mk["edge0"]], rotationMarker0=R,
+                                                   rotationMarker1=R))
+            prev = mk["edge1"]
+            OV = exu.OutputVariableType
+            self.sensors.append((
+                mbs.AddSensor(eii.SensorNode(nodeNumber=d["nRigidBody"], outputVariableType=OV.RotationMatrix,
+                                             storeInternal=True, writeToFile=False)),
+                mbs.AddSensor(eii.SensorNode(nodeNumber=d["nGenericODE2"], outputVariableType=OV.Coordinates,
+                                             storeInternal=True, writeToFile=False))))
+        mbs.Assemble()
+
+    def run(self, dt: float, t_end: float, rel_tol: float | None = None) -> dict:
+        exu = self.exu
+        ss = exu.SimulationSettings()
+        ti = ss.timeIntegration
+        ti.endTime = t_end
+        ti.numberOfSteps = int(round(t_end / dt))
+        ti.verboseMode = 0
+        ti.generalizedAlpha.spectralRadius = RHO_INF
+        ti.generalizedAlpha.useIndex2Constraints = False
+        ti.generalizedAlpha.useNewmark = False
+        ti.generalizedAlpha.computeInitialAccelerations = True
+        ti.newton.useModifiedNewton = True
+        if rel_tol is not None:
+            ti.newton.relativeTolerance = rel_tol
+        ss.parallel.numberOfThreads = 1
+        if hasattr(ss, "solution"):              # Exudyn >= 1.13 names
+            ss.show.statistics = False
+            ss.show.computationTime = False
+            ss.solution.file.write = False
+            ss.solution.sensors.writePeriod = OUT_DT
+        else:
+            ss.displayStatistics = False
+            ss.displayComputationTime = False
+            ss.solutionSettings.writeSolutionToFile = False
+            ss.solutionSettings.sensorsWritePeriod = OUT_DT
+        t0 = time.perf_counter()
+        solver = exu.MainSolverImplicitSecondOrder()
+        ok = solver.SolveSystem(self.mbs, ss)
+        wall = time.perf_counter() - t0
+        if not ok:
+            raise RuntimeError(f"Exudyn, {self.n} x {self.model.n_modes}, dt {dt}: the solver failed")
+        A, q, t = [], [], None
+        for sA, sq in self.sensors:
+            dA, dq = self.mbs.GetSensorStoredData(sA), self.mbs.GetSensorStoredData(sq)
+            t = dA[:, 0]
+            A.append(dA[:, 1:10].reshape(-1, 3, 3))
+            q.append(dq[:, 1:])
+        obs = observables(self.model, t, np.stack(A, axis=1), np.stack(q, axis=1))
+        steps = ti.numberOfSteps
+        it = solver.it
+        obs.update(wall=wall, steps=steps, newton=it.newtonStepsCount / steps, jacobians=it.newtonJacobiCount,
+                   max_g=float("nan"))
+        return obs
+
+
+# ------------------------------------------------------------------ the report
+def machine() -> str:
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    blas = "?"
+    try:
+        import threadpoolctl
+        info = threadpoolctl.threadpool_info()
+        blas = ", ".join(f"{i.get('internal_api')} {i.get('version')} ({i.get('num_threads')} threads)"
+                         for i in info if i.get("user_api") == "blas") or "?"
+    except Exception:       # threadpoolctl is optional
+        try:
+            cfg = np.show_config(mode="dicts")
+            b = cfg["Build Dependencies"]["blas"]
+            blas = f"{b.get('name')} {b.get('version')}"
+        except Exception:
+            pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
+    return (f"CPU: {cpu}, {os.cpu_count()} cores; load average {load[0]:.2f}\n"
+            f"Python {platform.python_version()}, numpy {np.__version__}, BLAS: {blas}; "
+            f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')} "
+            f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--panels", type=int, nargs="+", default=[1, 2, 4])
+    ap.add_argument("--modes", type=int, nargs="+", default=[5, 10, 20])
+    ap.add_argument("--t-end", type=float, default=20.0)
+    ap.add_argument("--window", type=float, default=None, help="accuracy window (s); default 4 (quick: 0.5)")
+    ap.add_argument("--ladder", type=float, nargs="+", default=None)
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: t_end 2 s, window 0.5 s, ladder 2e-3 1e-3 5e-4, dt_ref = dt_min / 2")
+    ap.add_argument("--no-exudyn", action="store_true")
+    ap.add_argument("--exudyn-debug-build", action="store_true", help="Exudyn's default (checked) module")
+    args = ap.parse_args(argv)
+    t_end = 2.0 if args.quick else args.t_end
+    window = args.window if args.window is not None else (0.5 if args.quick else 4.0)
+    window = min(window, t_end)
+    ladder = sorted(args.ladder or ([2e-3, 1e-3, 5e-4] if args.quick else [4e-3, 2e-3, 1e-3, 5e-4]), reverse=True)
+    dt_ref = ladder[-1] / (2 if args.quick else 4)
+    exu = None if args.no_exudyn else import_exudyn(fast=not args.exudyn_debug_build)
+
+    print(machine())
+    if exu is not None:
+        print(f"exudyn {exu.GetVersionString()} ({'fast' if getattr(sys, 'exudynFast', False) else 'default'}"
+              " build)")
+    print(f"chain of free-free lattice panels, gravity {GRAVITY[2]} m/s^2 z, rho_inf {RHO_INF}, Rayleigh beta "
+          f"{BETA} s, simulated {t_end:g} s")
+    print(f"accuracy: each code against itself at dt_ref = {dt_ref:g} s over the first {window:g} s; target: hinge "
+          f"angles <= {ANGLE_TARGET:g} rad and corner deflection <= {100 * DEFLECTION_TARGET:g} % of its peak; "
+          f"ladder {' '.join(f'{d:g}' for d in ladder)} s; the chosen dt is timed over the full {t_end:g} s")
+    codes = ["ours"] + (["exudyn"] if exu is not None else [])
+    rows = []
+    for m in args.modes:
+        model = PanelModel(m)
+        for n in args.panels:
+            chain = ExudynChain(exu, model, n) if exu is not None else None
+
+            def run(code, dt, T):
+                return run_ours(model, n, dt, T) if code == "ours" else chain.run(dt, T)
+
+            row = {"panels": n, "modes": m}
+            refs = {}
+            for code in codes:
+                refs[code] = run(code, dt_ref, window)
+                errs, chosen = {}, None
+                for dt in ladder:
+                    try:
+                        r = run(code, dt, window)
+                    except RuntimeError as exc:
+                        print(f"  {exc}")
+                        continue
+                    errs[dt] = compare(r, refs[code])
+                    if dt == 1e-3 or (abs(dt - 1e-3) < 1e-12):
+                        row[f"{code}_ms_1e-3"] = 1e3 * r["wall"] / r["steps"]
+                        row[f"{code}_newton"] = r["newton"]
+                    if chosen is None and meets(errs[dt]):
+                        chosen = dt
+                    print(f"  {n} x {m:2d} {code:6s} dt {dt:7.1e}: angle err {errs[dt]['angle']:.2e} rad, corner "
+                          f"err {100 * errs[dt]['corner_rel']:.2e} % of {errs[dt]['peak']:.2e} m, "
+                          f"{1e3 * r['wall'] / r['steps']:.3f} ms/step, {r['newton']:.2f} Newton/step", flush=True)
+                row[f"{code}_dt"] = chosen
+                if chosen is not None:
+                    try:
+                        full = run(code, chosen, t_end)
+                    except RuntimeError as exc:
+                        print(f"  {exc} (full run)")
+                        continue
+                    row[f"{code}_wall_per_s"] = full["wall"] / t_end
+                    row[f"{code}_err"] = errs[chosen]
+                    if code == "ours":
+                        row["ours_max_g"] = full["max_g"]
+                    row[f"{code}_full"] = full
+            if len(codes) == 2:
+                x = compare(refs["exudyn"], refs["ours"])
+                row["cross"] = x
+                print(f"  {n} x {m:2d} ours vs exudyn at dt_ref {dt_ref:g} over {window:g} s: angle "
+                      f"{x['angle']:.2e} rad, corner {x['corner']:.2e} m ({100 * x['corner_rel']:.2e} % of peak)")
+                if row.get("ours_full") and row.get("exudyn_full"):
+                    y = compare(row["exudyn_full"], row["ours_full"])
+                    print(f"  {n} x {m:2d} ours vs exudyn at the chosen dt over {t_end:g} s: angle {y['angle']:.2e}"
+                          f" rad, corner {100 * y['corner_rel']:.2e} % of peak")
+            rows.append(row)
+
+    print()
+    print(f"| panels × modes | ours Δt (s) | ours s/s | ours ms/step @1e-3 | Exudyn Δt (s) | Exudyn s/s | "
+          f"Exudyn ms/step @1e-3 | s/s ratio | ours vs Exudyn (rad / % peak) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+
+    def f(v, fmt):
+        return "—" if v is None else format(v, fmt)
+
+    for r in rows:
+        ratio = (r["exudyn_wall_per_s"] / r["ours_wall_per_s"]
+                 if r.get("exudyn_wall_per_s") and r.get("ours_wall_per_s") else None)
+        cross = r.get("cross")
+        print(f"| {r['panels']} × {r['modes']} | {f(r.get('ours_dt'), 'g')} | {f(r.get('ours_wall_per_s'), '.3f')} | "
+              f"{f(r.get('ours_ms_1e-3'), '.3f')} | {f(r.get('exudyn_dt'), 'g')} | "
+              f"{f(r.get('exudyn_wall_per_s'), '.3f')} | {f(r.get('exudyn_ms_1e-3'), '.3f')} | {f(ratio, '.1f')} | "
+              + (f"{cross['angle']:.1e} / {100 * cross['corner_rel']:.1e} |" if cross else "— |"))
+    print("(s/s: wall seconds per simulated second at the largest ladder Δt meeting the target, over the full "
+          f"{t_end:g} s; ms/step @1e-3: window run at Δt = 1e-3 s; ratio: Exudyn s/s ÷ ours)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -259,18 +259,19 @@ def machine() -> str:
     except OSError:
         pass
     blas = "?"
-    try:
-        import threadpoolctl
-        info = threadpoolctl.threadpool_info()
-        blas = ", ".join(f"{i.get('internal_api')} {i.get('version')} ({i.get('num_threads')} threads)"
-                         for i in info if i.get("user_api") == "blas") or "?"
-    except Exception:       # threadpoolctl is optional
-        try:
-            cfg = np.show_config(mode="dicts")
-            b = cfg["Build Dependencies"]["blas"]
-            blas = f"{b.get('name')} {b.get('version')}"
-        except Exception:
-            pass
+    try:                    # the BLAS/LAPACK libraries this process has loaded (Debian's numpy: libblas alternatives)
+        import scipy.linalg  # noqa: F401
+        libs = set()
+        with open("/proc/self/maps") as f:
+            for line in f:
+                path = line.split()[-1]
+                name = os.path.basename(path)
+                if path.startswith("/") and name.startswith("lib") and any(
+                        k in name for k in ("blas", "lapack", "mkl", "blis")):
+                    libs.add(os.path.realpath(path))
+        blas = ", ".join(sorted(libs)) or "?"
+    except OSError:
+        pass
     load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
     return (f"CPU: {cpu}, {os.cpu_count()} cores; load average {load[0]:.2f}\n"
             f"Python {platform.python_version()}, numpy {np.__version__}, BLAS: {blas}; "
@@ -299,7 +300,8 @@ def main(argv=None) -> int:
 
     print(machine())
     if exu is not None:
-        print(f"exudyn {exu.GetVersionString()} ({'fast' if getattr(sys, 'exudynFast', False) else 'default'}"
+        version = exu.config.Version() if hasattr(exu, "config") else exu.GetVersionString()
+        print(f"exudyn {version} ({'fast' if getattr(sys, 'exudynFast', False) else 'default'}"
               " build)")
     print(f"chain of free-free lattice panels, gravity {GRAVITY[2]} m/s^2 z, rho_inf {RHO_INF}, Rayleigh beta "
           f"{BETA} s, simulated {t_end:g} s")

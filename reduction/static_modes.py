@@ -30,12 +30,9 @@ from meshes.errors import InputError, NumericalError
 from reduction.block_solve import DEFAULT_METHOD, solve_block
 from reduction.eigenmodes import rigid_body_modes
 from reduction.modeset import ModeSet
-from reference.constraints import ConstrainedSystem
+from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, unit_vectors
+from reference.constraints import determinate_support_dofs as _support_dofs
 
-# Reactions at the 3-2-1 support of a relieved load, relative to ||p||_1: round-off when balanced.
-RELIEF_REACTION_TOL = 1e-8
-# cond of the 6×6 rigid-mode block at the chosen support DOFs above this: not a determinate support.
-SUPPORT_COND_LIMIT = 1e8
 
 
 def constrained_block_solve(system: ConstrainedSystem, rhs: list, method: str = DEFAULT_METHOD):
@@ -87,30 +84,9 @@ def static_modes(K: PETSc.Mat, loads, *, constraints=(), method: str = DEFAULT_M
 
 
 def determinate_support_dofs(rigid: ModeSet) -> list[int]:
-    """Six global DOFs on which the rigid-body modes are independent (a 3-2-1 support), same on every rank.
-
-    Pivoted QR of Rᵀ picks the DOFs; each rank proposes its six best, then all ranks pick
-    from the gathered candidates in the same way.
-    """
-    R = rigid.local_array()                       # (n_local, 6)
-    comm = rigid.vectors[0].getComm().tompi4py()
-    r0, _ = rigid.vectors[0].getOwnershipRange()
-    if R.shape[0] >= 6:
-        _, _, piv = scipy.linalg.qr(R.T, mode="economic", pivoting=True)
-        cand = [(int(r0 + i), R[i].tolist()) for i in piv[:6]]
-    else:
-        cand = [(int(r0 + i), R[i].tolist()) for i in range(R.shape[0])]
-    gathered = [c for part in comm.allgather(cand) for c in part]
-    gathered.sort(key=lambda c: c[0])             # a partition-independent order before pivoting
-    G = np.array([c[1] for c in gathered])
-    _, _, piv = scipy.linalg.qr(G.T, mode="economic", pivoting=True)
-    chosen = sorted(gathered[i][0] for i in piv[:6])
-    block = np.array([dict(gathered)[g] for g in chosen])
-    cond = np.linalg.cond(block)
-    if not cond < SUPPORT_COND_LIMIT:
-        raise NumericalError(f"inertia relief: no statically determinate 3-2-1 support found (cond of the rigid "
-                             f"block {cond:.1e}, limit {SUPPORT_COND_LIMIT:.0e})")
-    return chosen
+    """Six global DOFs on which the rigid-body modes are independent (a 3-2-1 support), same on every rank
+    (reference.constraints.determinate_support_dofs)."""
+    return _support_dofs(list(rigid.vectors))
 
 
 def inertia_relief_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, coords=None, rigid: ModeSet | None = None,
@@ -135,15 +111,7 @@ def inertia_relief_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, coords=None, rigi
             f.axpy(-r.dot(p), mr)
         relieved.append(f)
     dofs = determinate_support_dofs(rigid)
-    C = []
-    for g in dofs:
-        e = K.createVecRight()
-        e.zeroEntries()
-        lo, hi = e.getOwnershipRange()
-        if lo <= g < hi:
-            e.setValue(g, 1.0)
-        e.assemble()
-        C.append(e)
+    C = unit_vectors(K.createVecRight(), dofs)
     if progress:
         progress(f"inertia-relief modes: {len(vecs)} unit loads, 3-2-1 support at DOFs {dofs}, one factorisation")
     system = ConstrainedSystem(K, C, prefix=prefix, options=options)

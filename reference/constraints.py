@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from meshes.errors import InputError, NumericalError
 from reference.interfaces import COMPONENTS, skew
 from reference.linear_solver import DirectSolver
 
@@ -166,3 +166,55 @@ def _columns_to_mat(vecs: list[PETSc.Vec]) -> PETSc.Mat:
             M.setValues(rows + r0, [j], a[rows].reshape(-1, 1))
     M.assemble()
     return M
+
+
+# Reactions at the 3-2-1 support of a relieved load, relative to ||p||_1: round-off when balanced.
+RELIEF_REACTION_TOL = 1e-8
+# cond of the 6×6 rigid-mode block at the chosen support DOFs above this: not a determinate support.
+SUPPORT_COND_LIMIT = 1e8
+
+
+def determinate_support_dofs(vectors: list) -> list[int]:
+    """Six global DOFs on which the six rigid-body modes ``vectors`` (PETSc Vecs) are independent (a 3-2-1
+    support), the same on every rank.
+
+    Pivoted QR of Rᵀ picks the DOFs; each rank proposes its six best, then all ranks pick from the gathered
+    candidates in the same way. Holding them fixes the rigid motions and nothing else: a self-equilibrated
+    load has zero reactions there, so six sparse unit-vector constraints replace the constraint vectors
+    M r_i, whose γ (MR)(MR)ᵀ would be a dense N×N matrix.
+    """
+    import scipy.linalg
+
+    R = np.column_stack([v.getArray(readonly=True) for v in vectors]) if vectors else np.zeros((0, 6))
+    comm = vectors[0].getComm().tompi4py()
+    r0, _ = vectors[0].getOwnershipRange()
+    if R.shape[0] >= 6:
+        _, _, piv = scipy.linalg.qr(R.T, mode="economic", pivoting=True)
+        cand = [(int(r0 + i), R[i].tolist()) for i in piv[:6]]
+    else:
+        cand = [(int(r0 + i), R[i].tolist()) for i in range(R.shape[0])]
+    gathered = [c for part in comm.allgather(cand) for c in part]
+    gathered.sort(key=lambda c: c[0])             # a partition-independent order before pivoting
+    G = np.array([c[1] for c in gathered])
+    _, _, piv = scipy.linalg.qr(G.T, mode="economic", pivoting=True)
+    chosen = sorted(gathered[i][0] for i in piv[:6])
+    block = np.array([dict(gathered)[g] for g in chosen])
+    cond = np.linalg.cond(block)
+    if not cond < SUPPORT_COND_LIMIT:
+        raise NumericalError(f"inertia relief: no statically determinate 3-2-1 support found (cond of the rigid "
+                             f"block {cond:.1e}, limit {SUPPORT_COND_LIMIT:.0e})")
+    return chosen
+
+
+def unit_vectors(like: PETSc.Vec, dofs: list[int]) -> list[PETSc.Vec]:
+    """Unit vectors e_g (layout of ``like``) for the global DOFs ``dofs``."""
+    out = []
+    for g in dofs:
+        e = like.duplicate()
+        e.zeroEntries()
+        lo, hi = e.getOwnershipRange()
+        if lo <= g < hi:
+            e.setValue(g, 1.0)
+        e.assemble()
+        out.append(e)
+    return out

@@ -62,10 +62,11 @@ from petsc4py import PETSc
 
 from meshes.errors import InputError, NumericalError
 from reference import dolfinx_compat as dfx
-from reference.constraints import ConstrainedSystem
+from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.geometric_stiffness import GeometricStiffness
 from reference.interfaces import LOAD_COMPONENTS, skew
 from reference.model import ReferenceModel
+
 
 SCHEMA = "nomo-unit-kgeo/1"
 _AXES = "xyz"
@@ -164,7 +165,12 @@ class UnitLoadSolver:
                 model.M.mult(r, y)
                 self.MR.append(y)
             self.RtMR = np.array([[ri.dot(mj) for mj in self.MR] for ri in self.R])
-            self.system = ConstrainedSystem(model.K, self.MR, prefix="nomo_unitkgeo_")
+            # a 3-2-1 support (six sparse unit-vector constraints) instead of the dense constraint vectors M r_i;
+            # the relieved load is balanced, so its reactions vanish and u − R(RᵀMR)⁻¹RᵀMu is the solution
+            # with RᵀMu = 0 (reduction/static_modes.py does the same for inertia-relief modes)
+            self.support_dofs = determinate_support_dofs(self.R)
+            self.system = ConstrainedSystem(model.K, unit_vectors(model.K.createVecRight(), self.support_dofs),
+                                            prefix="nomo_unitkgeo_")
         else:
             self.system = model.constrained_system(prefix="nomo_unitkgeo_")
         self.kgeo = GeometricStiffness(eb, model.dirichlet)
@@ -205,15 +211,17 @@ class UnitLoadSolver:
             return u
         g = self.relieved(f)
         u, lam = self.system.solve(g)
-        # A balanced load needs no constraint force: ‖Σ λ_i M r_i‖ is round-off of ‖f‖.
-        force = g.duplicate()
-        force.zeroEntries()
-        for li, mr in zip(lam, self.MR):
-            force.axpy(float(li), mr)
-        if force.norm() > 1e-8 * f.norm():
-            raise NumericalError(f"inertia relief: the relieved load is not balanced: constraint force "
-                                 f"{force.norm():.3e} N against the load's {f.norm():.3e} N (tol 1e-8)")
-        force.destroy()
+        # A balanced load needs no reactions at the 3-2-1 support: |λ| is round-off of ‖f‖₁.
+        worst = float(np.abs(lam).max(initial=0.0)) / max(f.norm(PETSc.NormType.NORM_1), 1e-300)
+        if not worst < RELIEF_REACTION_TOL:
+            raise NumericalError(f"inertia relief: the relieved load is not balanced: max reaction / ||f||_1 = "
+                                 f"{worst:.1e} (tol {RELIEF_REACTION_TOL:.0e}); are the rigid modes those of this M?")
+        mu = self.model.M.createVecLeft()
+        self.model.M.mult(u, mu)
+        c = np.linalg.solve(self.RtMR, np.array([r.dot(mu) for r in self.R]))
+        for ci, r in zip(c, self.R):
+            u.axpy(-ci, r)
+        mu.destroy()
         return u
 
     def geometric_stiffness(self, f: PETSc.Vec) -> PETSc.Mat:

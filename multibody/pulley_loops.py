@@ -90,11 +90,17 @@ class PulleyLoop:
 
     def tensions(self, t, state) -> tuple[float, float]:
         """(T₊, T₋), N: the two runs, pull-only."""
+        key = (id(self), "tensions")
+        hit = state.memo.get(key)
+        if hit is not None:
+            return hit
         e, ed = self.stretch(state)
         m1, m2, n, ell = self._pull(state)
         dd, ddot = ell - self.d0, float(n @ (m2.velocity - m1.velocity))
-        return (max(0.0, self.T0 + self.k * (dd + e) + self.c * (ddot + ed)),
-                max(0.0, self.T0 + self.k * (dd - e) + self.c * (ddot - ed)))
+        out = (max(0.0, self.T0 + self.k * (dd + e) + self.c * (ddot + ed)),
+               max(0.0, self.T0 + self.k * (dd - e) + self.c * (ddot - ed)))
+        state.memo[key] = out          # evaluate, jacobian and marker_loads of one state share it
+        return out
 
     def tension(self, t, state) -> float:
         """The larger run tension (N)."""

@@ -59,6 +59,9 @@ class State:
         self._A: list | None = None
         self._mk: list | None = None
         self._joint_cache: dict = {}
+        self._marker_cache: dict = {}
+        # scratch for force elements: values computed once per state (cleared with the kinematics)
+        self.memo: dict = {}
 
     @property
     def n_w(self) -> int:
@@ -71,6 +74,8 @@ class State:
     def _set_kinematics(self, A_list, mk_list) -> None:
         self._A, self._mk = A_list, mk_list
         self._joint_cache = {}
+        self._marker_cache = {}
+        self.memo = {}
 
     def _ensure(self) -> None:
         if self._A is None:
@@ -93,6 +98,16 @@ class State:
     # -------------------------------------------------------------- markers
     def marker(self, marker) -> MarkerState:
         """Position, orientation, velocities and Jacobians of a marker (registered with the system or not)."""
+        # keyed by (body, name): Marker objects are light handles made anew by body.marker(name)
+        key = (id(marker.body), marker.name)
+        hit = self._marker_cache.get(key)
+        if hit is not None:
+            return hit
+        ms = self._marker_state(marker)
+        self._marker_cache[key] = ms
+        return ms
+
+    def _marker_state(self, marker) -> MarkerState:
         if marker.body is None:
             z = np.zeros(3)
             return MarkerState(marker.point, marker.orientation, z, z, None, None, None)

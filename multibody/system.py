@@ -471,6 +471,7 @@ class System:
         coeffs = self._last_coeffs if coeffs is None else coeffs
         reac = self._reactions_from(coeffs, state.lam)
         out: dict = {}
+        rot: dict = {}
 
         def add(mk, F, M):
             if mk.body is None:
@@ -478,7 +479,9 @@ class System:
             iface = mk.body.markers[mk.name].interface
             if iface is None:
                 return
-            A = state.body(mk.body).A
+            A = rot.get(id(mk.body))
+            if A is None:
+                A = rot[id(mk.body)] = state.body(mk.body).A
             d = out.setdefault(mk.body.name, {})
             load = d.setdefault(iface, np.zeros(6))
             load[0:3] += A.T @ F

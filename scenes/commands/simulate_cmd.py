@@ -82,6 +82,7 @@ def _simulate(sc, paths, outdir, args, con) -> dict:
     from scenes.simulate import build_system, run_setup, write_results
 
     setup = build_system(sc, paths)
+    setup.system.assemble()
     n_b = sum(b.n_modes for b in setup.bodies.values())
     con.progress(f"system: {len(setup.bodies)} bodies ({n_b} modal coordinates), {setup.system.n_w} velocities, "
                  f"{setup.system.n_c} constraint equations; dt {sc.solver['dt']:g} s to t_end {sc.t_end:g} s")

@@ -1,5 +1,5 @@
 # nomo: one-command setup on a fresh Debian 12 (bookworm) or 13 (trixie).
-#   make demo   meshes + modal analysis of the default panel (installs first)
+#   make demo   the solar-array deployment scene on a coarse mesh, end to end (installs first)
 #   make test   the default test suite (installs first)
 # Both are idempotent: a second run installs nothing.
 

@@ -1,76 +1,45 @@
 """`nomo demo`: the main job end to end on built-in defaults.
 
-Until the multibody simulation exists this is: the system header, the
-default meshes (panel, yoke, anti-roll bar), and a free-free modal analysis
-of the default solar-array panel with its frequencies printed and mode
-shapes written for ParaView.
+The solar-array wing deployment (scenes/library/solar_array_deployment.toml) on a coarse mesh of
+the default yoke and panel (body-file override ``mesh.size = 0.3``): the plan, the reductions it
+needs (cached in DIR/cache), the 500 s simulation (jump-out, motor from 250 s, latching near 360 s)
+and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json.
 """
 from __future__ import annotations
 
-import json
+import argparse
 import os
 
 from mpi4py import MPI
 
 from scenes.console import Console
 
-DEFAULT_BODIES = ("panel", "yoke", "antiroll_bar")
-N_MODES = 12
+DEMO_SCENE = "solar_array_deployment"
+DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployment needs the modes, not stresses
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="the main job end to end on built-in defaults")
+    p = sub.add_parser("demo", help="the main job end to end on built-in defaults (the solar-array deployment)")
     p.add_argument("-o", "--output", default="demo-output", metavar="DIR", help="output folder (default demo-output)")
-    p.add_argument("--n", type=int, default=N_MODES, help=f"panel modes to compute (default {N_MODES})")
+    p.add_argument("--t-end", type=float, default=None, metavar="S", help="simulate S seconds instead of the "
+                                                                         "scene's 500 s")
+    p.add_argument("--variant", metavar="NAME", help="one of the scene's model variants")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
-    from meshes import registry
-    from reduction.modal_analysis import modal_analysis
-    from reference.body_mesh import read_msh
-    from reference.dolfinx_compat import write_xdmf
-    from scenes.outputs import staged_files
+    from scenes.commands import simulate_cmd
     from scenes.system_info import format_info, system_info
 
-    comm = MPI.COMM_WORLD
-    con = Console(comm)
-    con.out("nomo demo: default meshes and a modal analysis of the default solar-array panel")
+    con = Console(MPI.COMM_WORLD)
+    con.out(f"nomo demo: the {DEMO_SCENE.replace('_', ' ')} scene on a coarse mesh (mesh.size = {DEMO_MESH_SIZE} m)")
     con.out(format_info(system_info()))
     con.out()
     out = os.path.abspath(args.output)
-    if comm.rank == 0:
-        os.makedirs(out, exist_ok=True)
-    comm.Barrier()
-    meshes = {}
-    for name in DEFAULT_BODIES:
-        path = os.path.join(out, f"{name}.msh")
-        options = registry.default_options(name)
-        con.progress(f"meshing {name} ({'hexahedra' if options.hex else 'tetrahedra'}, order {options.order})")
-        if comm.rank == 0:
-            rep = registry.write_mesh(name, options, {}, path)
-            con.out(f"{path}: {rep.n_nodes} nodes, {rep.n_cells} {rep.cell_type} cells; "
-                    f"surfaces: {', '.join(rep.surfaces)}")
-        comm.Barrier()
-        meshes[name] = path
-    con.progress("free-free modal analysis of the panel")
-    body = read_msh(meshes["panel"], comm)
-    ma = modal_analysis(body, n=args.n, degree=2, progress=con.progress)
-    xdmf = os.path.join(out, "panel-modes.xdmf")
-    with staged_files([os.path.join(out, "panel-modes.h5"), xdmf], comm) as (_, tmp):
-        write_xdmf(tmp, body.mesh, [(float(i + 1), [u]) for i, u in enumerate(ma.mode_functions())])
-    freqs = [float(f) for f in ma.frequencies_hz]
-    con.out()
-    con.out(f"panel: {ma.body.n_dofs} DOFs (degree 2), free-free, {ma.rigid_modes} rigid-body modes deflated")
-    con.out(" mode   frequency [Hz]")
-    for i, f in enumerate(freqs):
-        con.out(f" {i + 1:4d}   {f:12.4f}")
-    summary = {"meshes": meshes, "panel_frequencies_hz": freqs, "panel_n_dofs": ma.body.n_dofs,
-               "rigid_modes": ma.rigid_modes, "modes_file": xdmf, "ranks": comm.size, "wall_s": con.elapsed()}
-    if comm.rank == 0:
-        with staged_files([os.path.join(out, "summary.json")], MPI.COMM_SELF) as (tmp,):
-            with open(tmp, "w") as fh:
-                json.dump(summary, fh, indent=2)
-    con.out(f"mode shapes: {xdmf} (ParaView: 'time' = mode number); summary: {os.path.join(out, 'summary.json')}")
-    con.out(f"wall time {con.elapsed():.1f} s")
-    return 0
+    sim = argparse.Namespace(scene=DEMO_SCENE, output=out, variant=args.variant, cache=os.path.join(out, "cache"),
+                             set=[] if args.t_end is None else [f"t_end={args.t_end!r}"],
+                             body_set=[f"mesh.size={DEMO_MESH_SIZE!r}"], no_plots=False, json=False, quiet=False)
+    rc = simulate_cmd.run(sim)
+    con.out(f"plots: {os.path.join(out, 'plots')}; summary: {os.path.join(out, 'summary.json')}; "
+            f"wall time {con.elapsed():.1f} s")
+    return rc

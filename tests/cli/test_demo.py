@@ -1,4 +1,5 @@
-"""`nomo demo` (what `make demo` runs) completes and writes what it says."""
+"""`nomo demo` (what `make demo` runs) completes and writes what it says (shortened to 2 s here; the full
+500 s run is `make demo` itself and bench/bench_deployment.py)."""
 from __future__ import annotations
 
 import json
@@ -8,13 +9,14 @@ from tests.conftest import run_nomo
 
 def test_demo_runs_end_to_end(tmp_path):
     out = tmp_path / "demo"
-    proc = run_nomo(["demo", "-o", out])
+    proc = run_nomo(["demo", "-o", out, "--t-end", "2"])
     assert "blas" in proc.stdout and "dolfinx" in proc.stdout  # the system header
+    assert "final hinge angles [deg]" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["rigid_modes"] == 6
-    f = summary["panel_frequencies_hz"]
-    assert len(f) == 12 and all(a <= b for a, b in zip(f, f[1:])) and f[0] > 1.0
-    for name in ("panel", "yoke", "antiroll_bar"):
-        assert (out / f"{name}.msh").stat().st_size > 0
-    assert (out / "panel-modes.xdmf").exists() and (out / "panel-modes.h5").exists()
-    assert not [p for p in out.iterdir() if p.name.startswith(".nomo-tmp")]
+    assert summary["t_end"] == 2.0
+    assert set(summary["final_joint_angles_deg"]) == {"root", "h1", "h2", "h3", "h4", "h5", "h6"}
+    for f in ("results.h5", "outputs.csv", "plots/hinge_angles.png", "plots/cable_forces.png",
+              "plots/marker_panel6_centre.png"):
+        assert (out / f).stat().st_size > 0
+    assert len(list((out / "cache").glob("*.h5"))) == 2          # one yoke, one panel file shared by six panels
+    assert not [p for p in out.rglob(".nomo-tmp*")]

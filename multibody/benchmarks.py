@@ -34,8 +34,11 @@ def lattice_panel_data(n_modes: int, damping_beta: float = 1e-4):
 
 
 def panel_chain(n_panels: int, data, n_modes: int | None = None, gravity=(0.0, 0.0, -9.81), damping: bool = True,
-                length: float | None = None) -> System:
-    """The hinged chain of ``n_panels`` bodies from ``data`` (ModalData or path), released at rest, horizontal."""
+                length: float | None = None, axis=(0.0, 1.0, 0.0)) -> System:
+    """The hinged chain of ``n_panels`` bodies from ``data`` (ModalData or path), released at rest, horizontal.
+
+    axis: the hinge axes in body (= global, at rest) coordinates; y for the lattice panel, z for a `plate`
+    builder panel (thickness along y) hinged at its side_x0 / side_x1 faces."""
     sys = System(gravity=gravity)
     probe = flexible_body(data, "probe", modes=n_modes)
     e0, e1 = probe.markers["edge0"].point, probe.markers["edge1"].point
@@ -44,7 +47,7 @@ def panel_chain(n_panels: int, data, n_modes: int | None = None, gravity=(0.0, 0
     for i in range(n_panels):
         b = sys.add_body(flexible_body(data, f"panel{i + 1}", modes=n_modes, damping=damping))
         sys.set_initial(b, position=i * step)
-        sys.add_joint(RevoluteJoint(f"hinge{i}", prev, b.marker("edge0"), axis=(0.0, 1.0, 0.0)))
+        sys.add_joint(RevoluteJoint(f"hinge{i}", prev, b.marker("edge0"), axis=tuple(axis)))
         prev = b.marker("edge1")
     return sys
 

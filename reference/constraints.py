@@ -168,8 +168,10 @@ def _columns_to_mat(vecs: list[PETSc.Vec]) -> PETSc.Mat:
     return M
 
 
-# Reactions at the 3-2-1 support of a relieved load, relative to ||p||_1: round-off when balanced.
-RELIEF_REACTION_TOL = 1e-8
+# Reactions at the 3-2-1 support of a relieved load, relative to ||p||_1: round-off when balanced, i.e. about
+# ε·κ(K) (seen: 1.2e-8 on the default 26k-DOF yoke, whose thin bars make K ill-conditioned); a load that is
+# not balanced (wrong rigid modes, wrong M) gives O(0.1 .. 1).
+RELIEF_REACTION_TOL = 1e-6
 # cond of the 6×6 rigid-mode block at the chosen support DOFs above this: not a determinate support.
 SUPPORT_COND_LIMIT = 1e8
 

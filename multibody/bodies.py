@@ -67,7 +67,8 @@ class Body:
 
     def __init__(self, name: str, inertia: BodyInertia, markers: dict | None = None, *, damping: bool = False,
                  geometric_stiffening: GeometricStiffening | None = None, size: float | None = None,
-                 source: str = "", frequencies_hz=None, geometric_stiffness_data: GeometricStiffening | None = None):
+                 source: str = "", frequencies_hz=None, geometric_stiffness_data: GeometricStiffening | None = None,
+                 second_order: tuple | None = None):
         if not isinstance(name, str) or not name or name == "ground":
             raise InputError(f"body name {name!r}: give a non-empty name other than 'ground'")
         self.name = name
@@ -86,6 +87,13 @@ class Body:
                                  f"{m} modes (needs (6, {m}))")
         if damping and m == 0:
             raise InputError(f"body '{name}': damping = true on a rigid body (no modes): switch it off")
+        self.second_order = None
+        if second_order is not None:
+            k2, k3 = (np.asarray(a, dtype=float) for a in second_order)
+            if m == 0 or k2.shape != (m, m, m) or k3.shape != (m, m, m, m):
+                raise InputError(f"body '{name}': second-order tensors of shapes {k2.shape}, {k3.shape} do not fit "
+                                 f"its {m} modes (need ({m}, {m}, {m}) and ({m}, {m}, {m}, {m}))")
+            self.second_order = (k2, k3)
         if geometric_stiffening is not None and geometric_stiffening.n_modes != m:
             raise InputError(f"body '{name}': geometric stiffening has {geometric_stiffening.n_modes} modes, "
                              f"the body {m}")
@@ -144,13 +152,14 @@ def rigid_body(name: str, mass: float, centre_of_mass=(0.0, 0.0, 0.0), inertia=N
 
 
 def flexible_body(data, name: str | None = None, *, modes=None, flexible: bool = True, damping: bool = False,
-                  geometric_stiffening: bool = False) -> Body:
+                  geometric_stiffening: bool = False, second_order: bool = False) -> Body:
     """A floating-frame body from a modal data file (path or ModalData).
 
     modes: None (all), n (the first n) or indices into the file's modes.
     flexible=False: the rigid body with the file's mass properties (no modal coordinates, no effects).
     damping: structural damping from /reduced/damping. geometric_stiffening: K_geo(t) from
-    /geometric_stiffness/<case>. Every interface of the file is a marker.
+    /geometric_stiffness/<case>. second_order: the reduced SVK terms K2(q, q) + K3(q, q, q) of model C from
+    /second_order/k2, k3 (the elastic force of large deformation). Every interface of the file is a marker.
     """
     from reduction.modal_data import ModalData, read_modal_data
 
@@ -178,6 +187,17 @@ def flexible_body(data, name: str | None = None, *, modes=None, flexible: bool =
     kgeo_data = None
     if flexible and (geometric_stiffening or data.geometric_stiffness_cases):
         kgeo_data = GeometricStiffening.from_modal_data(data, sel)
+    so = None
+    if second_order:
+        if not flexible:
+            raise InputError(f"{src}: second-order terms need a flexible body (flexible = false given)")
+        if "/second_order/k2" not in data or "/second_order/k3" not in data:
+            raise InputError(f"{src}: second_order = true but the file has no /second_order/k2, k3: reduce the body "
+                             "with options.second_order = true (the scene's second_order effect does)")
+        ix = np.ix_
+        k2 = np.asarray(data["/second_order/k2"], dtype=float)[ix(sel, sel, sel)]
+        k3 = np.asarray(data["/second_order/k3"], dtype=float)[ix(sel, sel, sel, sel)]
+        so = (k2, k3)
     size = None
     if "/mesh/node_coordinates" in data:
         X = np.asarray(data["/mesh/node_coordinates"], dtype=float)
@@ -185,7 +205,8 @@ def flexible_body(data, name: str | None = None, *, modes=None, flexible: bool =
             size = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
     return Body(name, inv, markers, damping=bool(damping and flexible),
                 geometric_stiffening=kgeo_data if geometric_stiffening else None, size=size, source=src,
-                frequencies_hz=np.asarray(data.frequencies_hz)[sel], geometric_stiffness_data=kgeo_data)
+                frequencies_hz=np.asarray(data.frequencies_hz)[sel], geometric_stiffness_data=kgeo_data,
+                second_order=so)
 
 
 def _size_from(inertia: BodyInertia, markers: dict) -> float:

@@ -24,8 +24,8 @@ A :class:`BodyGroup` holds bodies with the same number of modes and the same
 effects, stacked along a leading axis, so that one set of numpy calls serves
 all of them (a chain of equal panels costs about what one panel costs).
 The effect terms are the module-level functions ``elastic_force`` (bodies
-with modes), ``damping_force`` and ``gravity_force``: a group calls them only
-when the effect is on.
+with modes), ``second_order_force`` (model C), ``damping_force`` and
+``gravity_force``: a group calls them only when the effect is on.
 """
 from __future__ import annotations
 
@@ -38,6 +38,15 @@ from multibody.rotations import quaternion_to_matrix, skew
 def elastic_force(K: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Modal elastic force K q (nb, m) of modal stiffness matrices K (nb, m, m); flexible bodies only."""
     return (K @ q[..., None])[..., 0]
+
+
+def second_order_force(K2: np.ndarray, K3: np.ndarray, q: np.ndarray):
+    """Model C's elastic terms K2(q, q) + K3(q, q, q) (nb, m) and their tangent 2 K2(q, ·) + 3 K3(q, q, ·)
+    (nb, m, m) of reduced SVK tensors K2 (nb, m, m, m), K3 (nb, m, m, m, m) (fully symmetric)."""
+    K2q = np.einsum("bijk,bk->bij", K2, q)
+    K3qq = np.einsum("bijkl,bk,bl->bij", K3, q, q)
+    f = np.einsum("bij,bj->bi", K2q + K3qq, q)
+    return f, 2.0 * K2q + 3.0 * K3qq
 
 
 def damping_force(D: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -84,6 +93,11 @@ class BodyGroup:
         self.K = st("modal_stiffness").reshape(nb, m, m)
         self.damped = bool(self.bodies[0].damping) and m > 0
         self.D = st("modal_damping").reshape(nb, m, m) if self.damped else None
+        self.second_order = self.bodies[0].second_order is not None and m > 0
+        if self.second_order:
+            self.K2 = np.array([b.second_order[0] for b in self.bodies])
+            self.K3 = np.array([b.second_order[1] for b in self.bodies])
+        self.tangent = None          # 2 K2(q) + 3 K3(q, q) (nb, m, m) of the last evaluation (second order only)
         self.gravity = None if gravity is None else np.asarray(gravity, dtype=float)
         # P as (nb, 9m, m) with rows (j, a, c) and columns k: Σ_k q_k P_jk is one matmul
         self._Pk = np.ascontiguousarray(self.P.reshape(nb, m, 3, m, 3).transpose(0, 1, 2, 4, 3)).reshape(nb, 9 * m, m)
@@ -96,7 +110,7 @@ class BodyGroup:
             self.M[:, 6:, 6:] = self.Mqq
 
     def key(self):
-        return (self.m, self.damped)
+        return (self.m, self.damped, self.second_order)
 
     # ------------------------------------------------------------ views
     def x_blocks(self, x: np.ndarray) -> np.ndarray:
@@ -159,6 +173,9 @@ class BodyGroup:
             out[:, 0:3] += (A @ hv_b[:, :, None])[:, :, 0]
             out[:, 3:6] += hw
             out[:, 6:] += hq + elastic_force(self.K, xb[:, 7:])
+            if self.second_order:
+                f2, self.tangent = second_order_force(self.K2, self.K3, xb[:, 7:])
+                out[:, 6:] += f2
             if self.damped:
                 out[:, 6:] += damping_force(self.D, qd)
         else:

@@ -51,6 +51,10 @@ from multibody.result import Counters, SimulationResult
 from multibody.state import State
 
 
+# Contraction of a fresh matrix's iteration above which it is rebuilt at the current iterate (full Newton).
+FULL_NEWTON_CONTRACTION = 0.25
+
+
 def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     """(α_m, α_f, γ, β) of Chung & Hulbert's generalised-α for spectral radius ρ∞ at ωh → ∞."""
     am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
@@ -215,6 +219,7 @@ class GeneralizedAlpha:
         theta_max = 0.0
         c = self.counters
         gmax = 0.0
+        rebuild = False
         for k in range(self.max_iterations):
             x = sys.advance(self.x, d_base + cx * wd, out=self._xbuf)
             w = w_base + cw * wd
@@ -224,9 +229,10 @@ class GeneralizedAlpha:
                 rc = res[nw:]
                 gmax = float(np.abs(rc).max())
                 rc /= cx
-            if fresh and k == 0:
+            if (fresh and k == 0) or rebuild:
                 self._iteration_matrix(t1, state, M_list, kgeo, cw, cx)
                 self._lu_h = h
+                rebuild = False
             delta, info = lapack.dgetrs(self._lu, self._piv, res)
             c.newton_iterations += 1
             wd -= delta[:nw]
@@ -241,6 +247,12 @@ class GeneralizedAlpha:
             else:
                 theta = err / err_prev if err_prev > 0 else 0.0
                 theta_max = max(theta_max, theta)
+                if fresh and theta > FULL_NEWTON_CONTRACTION:
+                    # strongly nonlinear (model C's elastic terms, large steps): the matrix of this step's
+                    # first iterate contracts too slowly, so rebuild it at the current iterate (full Newton)
+                    rebuild = True
+                    err_prev = err
+                    continue
                 if theta >= 1.0:
                     return None
                 # the correction itself below tol and its contraction estimate too: a max-norm θ can
@@ -400,7 +412,10 @@ class GeneralizedAlpha:
             if sys._tracked_angles:
                 sys.update_angle_memory(self.accepted_state())
             self._event_values, stop = self._check_events(self._event_values)
-            h_try = t_target - self.t
+            # after a halved sub-step, grow back by doubling (retrying the whole rest at once can fail again);
+            # only consecutive failures count towards max_halvings
+            h_try = t_target - self.t if halvings == 0 else min(2.0 * h, t_target - self.t)
+            halvings = 0 if halvings == 0 else max(halvings - 1, 0)
             if stop:
                 return False
         return True

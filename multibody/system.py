@@ -138,7 +138,7 @@ class System:
             raise InputError("the system has no bodies")
         groups: "OrderedDict[tuple, list]" = OrderedDict()
         for b in self.bodies:
-            groups.setdefault((b.n_modes, bool(b.damping)), []).append(b)
+            groups.setdefault((b.n_modes, bool(b.damping), b.second_order is not None), []).append(b)
         self.groups: list[BodyGroup] = []
         self.body_location: dict = {}
         xo = wo = 0
@@ -404,6 +404,10 @@ class System:
         kgeo = {}
         if self.kgeo_bodies:
             kgeo = self._geometric_stiffening(t, state, lam, coeffs, A_list, rw)
+        for g in self.groups:        # model C: the tangent of K2, K3 joins the iteration matrix like K_geo
+            if g.second_order:
+                for i, b in enumerate(g.bodies):
+                    kgeo[b.name] = kgeo[b.name] + g.tangent[i] if b.name in kgeo else g.tangent[i]
         self._last_coeffs = coeffs
         return state, M_list, kgeo
 
@@ -529,7 +533,11 @@ class System:
             T += 0.5 * float(np.sum(Mw * wb))
             xb = g.x_blocks(state.x)
             if g.m:
-                Ve += 0.5 * float(np.einsum("bi,bij,bj->", xb[:, 7:], g.K, xb[:, 7:]))
+                q = xb[:, 7:]
+                Ve += 0.5 * float(np.einsum("bi,bij,bj->", q, g.K, q))
+                if g.second_order:    # W = ½K1qq + ⅓K2qqq + ¼K3qqqq (reduction/reduced_svk.py)
+                    Ve += float(np.einsum("bijk,bi,bj,bk->", g.K2, q, q, q)) / 3.0
+                    Ve += float(np.einsum("bijkl,bi,bj,bk,bl->", g.K3, q, q, q, q)) / 4.0
             if self.gravity is not None:
                 S = g.first_moments(state.x)
                 pos = g.mass[:, None] * xb[:, 0:3] + (A @ S[:, :, None])[:, :, 0]

@@ -128,12 +128,8 @@ def _placement_point(scene_body, body, marker: str) -> np.ndarray:
 
 
 def check_simulation(scene: Scene) -> None:
-    """What the integrator cannot do, found before anything is computed."""
-    if "second_order" in scene.effects or any("second_order" in getattr(b, "effects", ()) for b in
-                                              scene.bodies.values()):
-        raise InputError(f"{scene.source}: effect second_order: the multibody integrator has no quadratic "
-                         "deformation terms (model C) yet; remove it from the effects (the validity monitor warns "
-                         "where they would matter)")
+    """What the integrator cannot do, found before anything is computed (nothing at present: every effect
+    the scene schema knows is built)."""
 
 
 def build_system(scene: Scene, modal_paths: dict) -> Setup:
@@ -153,7 +149,8 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
             eff = b.effects
             body = flexible_body(modal_paths[name], name, flexible="flexibility" in eff,
                                  damping="structural_damping" in eff and "flexibility" in eff,
-                                 geometric_stiffening="geometric_stiffening" in eff and "flexibility" in eff)
+                                 geometric_stiffening="geometric_stiffening" in eff and "flexibility" in eff,
+                                 second_order="second_order" in eff and "flexibility" in eff)
         sys.add_body(body)
         sys.set_initial(body, position=b.placement.position, orientation=np.asarray(b.placement.rotation))
         bodies[name] = body

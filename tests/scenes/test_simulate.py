@@ -171,8 +171,6 @@ def test_input_errors_come_before_any_work(tmp_path):
     assert p.returncode == 2 and "does not exist; create it first" in p.stderr
     p = run_nomo(["simulate", scene, "-o", tmp_path / "x", "--set", "solver.dt=0.003"], check=False)
     assert p.returncode == 2 and "is not a whole multiple of solver.dt" in p.stderr
-    p = run_nomo(["simulate", scene, "-o", tmp_path / "x", "--set", 'effects=["second_order"]'], check=False)
-    assert p.returncode == 2 and "no quadratic deformation terms" in p.stderr
     p = run_nomo(["simulate", scene, "--variant", "nope", "-o", tmp_path / "x"], check=False)
     assert p.returncode == 2 and "variant 'nope' is not defined" in p.stderr
     assert not (tmp_path / "x").exists()

@@ -254,6 +254,7 @@ def _release_on_latch(latch, motor) -> None:
 
 # ================================================================================= outputs
 def _define_outputs(setup: Setup) -> None:
+    from multibody.cables import CableLoop
     from multibody.joints import RevoluteJoint
     from multibody.pulley_loops import PulleyLoop
     from multibody.rotations import rotation_vector_of
@@ -276,12 +277,10 @@ def _define_outputs(setup: Setup) -> None:
             if isinstance(el, PulleyLoop):
                 add("cable_forces", f"cable.{name}.upper", (lambda st, el=el: el.tensions(st.t, st)[0]), "N")
                 add("cable_forces", f"cable.{name}.lower", (lambda st, el=el: el.tensions(st.t, st)[1]), "N")
-            elif hasattr(el, "tension") and type(el).__name__ == "CableLoop":
+            elif isinstance(el, CableLoop):
                 add("cable_forces", f"cable.{name}", (lambda st, el=el: el.tension(st.t, st)), "N")
     if "joint_forces" in q:
         for j in setup.joints.values():
-            if type(j).__name__ == "JointMotor":
-                continue
             add("joint_forces", f"joint_force.{j.name}",
                 (lambda st, j=j: _reaction_norm(sys, st, j.name)), "N")
     if "modal_coordinates" in q:

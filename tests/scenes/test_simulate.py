@@ -218,3 +218,15 @@ def test_deployment_scene_jump_out(tmp_path):
     cables = {k: v for k, v in s["peaks"].items() if k.startswith("cable.")}
     assert len(cables) == 12 and all(v["value"] > 0 for v in cables.values())
     assert {"panel6.centre.ex", "panel6.centre.ery"} <= set(s["peaks"])
+
+
+def test_two_ranks_give_the_same_numbers(tmp_path):
+    """Under mpirun -n 2 the reductions run on both ranks and the simulation on rank 0: same summary, one
+    set of files, printed once."""
+    scene = _write(tmp_path, ROD + SPRING_AND_LATCH)
+    one = run_nomo_json(["simulate", scene, "-o", tmp_path / "r1", "--set", "t_end=2.5", "--no-plots"])
+    two = run_nomo_json(["simulate", scene, "-o", tmp_path / "r2", "--set", "t_end=2.5", "--no-plots"], ranks=2)
+    assert two["latch_times_s"] == one["latch_times_s"]
+    assert two["final_joint_angles_deg"] == one["final_joint_angles_deg"]
+    assert two["counters"] == one["counters"]
+    assert sorted(os.listdir(tmp_path / "r2")) == ["outputs.csv", "results.h5", "summary.json"]

@@ -180,6 +180,40 @@ def test_joint_and_force_checks(tmp_path):
     assert "marker 'pulley', which is not an interface of body 'yoke'" in msg
 
 
+def test_hinge_cable_loop_and_latch_checks(tmp_path):
+    loop = '[[forces]]\ntype = "cable_loop"\nstiffness = 1e5\npretension = 100.0\n'
+    s = scene(tmp_path, BASE + loop + 'hinges = ["root", "h1"]\nradii = [0.1, 0.05]\n')
+    assert s.forces[-1].params["hinges"] == ("root", "h1") and s.forces[-1].params["radii"] == (0.1, 0.05)
+    assert "give either hinges" in error(tmp_path, BASE + loop)
+    assert "give either hinges" in error(tmp_path, BASE + loop + 'hinges = ["root", "h1"]\nradii = [0.1, 0.05]\n'
+                                         'strands = [["yoke.tip_b", "panel1.pulley_y0"]]\n')
+    assert "radii = [0.1]: give the two pulley radii" in error(tmp_path, BASE + loop + 'hinges = ["root", "h1"]\n'
+                                                               'radii = [0.1]\n')
+    assert "radii = [0.1, -1.0]" in error(tmp_path, BASE + loop + 'hinges = ["root", "h1"]\nradii = [0.1, -1.0]\n')
+    assert "hinges names joint 'h7', which is not defined (joints: root, h1)" in error(
+        tmp_path, BASE + loop + 'hinges = ["root", "h7"]\nradii = [0.1, 0.05]\n')
+    assert "hinge 'h1' is a spherical joint; the pulleys sit on revolute joints" in error(
+        tmp_path, BASE.replace('type = "revolute"\nbody1 = "yoke"', 'type = "spherical"\nbody1 = "yoke"').replace(
+            'axis = [1, 0, 0]\n', '', 2).replace('marker2 = "root_a"\n', 'marker2 = "root_a"\naxis = [1, 0, 0]\n')
+        + loop + 'hinges = ["root", "h1"]\nradii = [0.1, 0.05]\n')
+    assert "share no body; a loop runs along the body between two neighbouring hinges" in error(
+        tmp_path, BASE + loop + 'hinges = ["root", "root"]\nradii = [0.1, 0.05]\n')
+    assert "radii belong to a loop over hinge pulleys" in error(
+        tmp_path, BASE + loop + 'strands = [["yoke.tip_b", "panel1.pulley_y0"]]\nradii = [0.1, 0.05]\n')
+    latch = '[[forces]]\ntype = "latch"\njoint = "h1"\nangle_deg = 180.0\nstiffness = 1e4\n'
+    assert scene(tmp_path, BASE + latch + "capture_deg = 0.5\n").forces[-1].params["capture_deg"] == 0.5
+    assert "capture_deg = -0.5: must not be negative" in error(tmp_path, BASE + latch + "capture_deg = -0.5\n")
+
+
+def test_solver_table_checks(tmp_path):
+    s = scene(tmp_path, BASE + "[solver]\ndt = 0.001\n[output]\ndt = 0.01\n")
+    assert s.solver == {"dt": 0.001, "rho_inf": 0.9, "tol": 1e-8, "output_every": 10}
+    assert "solver.dt = 0.02 s is longer than output.dt = 0.01 s" in error(
+        tmp_path, BASE + "[solver]\ndt = 0.02\n[output]\ndt = 0.01\n")
+    assert "solver.rho_inf = 1.5: must lie in [0, 1]" in error(tmp_path, BASE + "[solver]\nrho_inf = 1.5\n")
+    assert "unknown key 'steps' in [solver]" in error(tmp_path, BASE + "[solver]\nsteps = 5\n")
+
+
 def test_missing_body_file(tmp_path):
     msg = error(tmp_path, BASE.replace(f'body = "{PANEL}"', 'body = "bodies/panel.toml"'))
     assert "bodies.panel1.body = 'bodies/panel.toml' does not exist" in msg

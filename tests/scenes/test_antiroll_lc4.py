@@ -20,9 +20,9 @@ Measured (Debian 12, 1 rank): max |Δu| / max |u| = 5.5e-6 for z, 3.8e-6 for x, 
 over its own peak). That is what remains of the model difference in the linear range: model F's
 truncation (the quasi-static response at 1 Hz is reproduced to ~1e-5, the frm modes carry the
 local deformation) and the two schemes' time discretisation at the same step. The step matters:
-at the examples' own steps (reference 2 ms, scene 1 ms) the difference is 3.5e-3 (the reference's
-Newmark period error (ωΔt)²/12 on the start transient), the same on the default mesh (3.515e-3
-against 3.512e-3 here); sampling the scene at 1 ms and interpolating adds 1e-4 by itself.
+with the reference at 2 ms and the scene at 1 ms the difference is 3.3e-3 (the Newmark period
+error (ωΔt)²/12 on the start transient); sampling the scene at 1 ms and interpolating adds 1e-4 by
+itself. On the default mesh at the files' own equal step (1 ms, 2 s) it is 1.6e-5 (z).
 Tolerance 5e-5: 4.5x the largest measured component (y), 9x for z; it still separates every
 modelling mismatch found while setting this up (the undamped scene against the 2 %-Rayleigh
 reference: 4.3e-2; the load's sign: 2; 1 N instead of 0.01 N, i.e. the frame's finite rotation

@@ -178,7 +178,9 @@ def format_plan(plan: Plan) -> str:
         for part, (req, why) in b.requests.items():
             lines.append(f"{'':<{width}}    {part}: {'requested' if req else 'not requested'} ({why})")
         m = b.modal_data
-        lines.append(f"{'':<{width}}    mesh {b.mesh.hash}: {'cached' if b.mesh.cached else 'built by nomo reduce'}")
+        mesh_state = ("cached" if b.mesh.cached else "not needed (the modal data is cached)" if m.cached
+                      else "built by nomo reduce")
+        lines.append(f"{'':<{width}}    mesh {b.mesh.hash}: {mesh_state}")
         if m.hash in first_seen:
             lines.append(f"{'':<{width}}    modal data {m.hash}: same as {first_seen[m.hash]}")
         elif m.cached:

@@ -55,7 +55,19 @@ def load_scene_with(path: str, overrides: dict | None = None, body_overrides: di
         dotted = SET_ALIASES.get(key, key)
         if "." not in dotted:
             raise InputError(f"--set {key}={value!r}: give a dotted key into the scene file (e.g. scene.t_end, "
-                             f"solver.dt, output.dt) or one of {', '.join(SET_ALIASES)}")
+                             f"solver.dt, output.dt, forces.motor.start) or one of {', '.join(SET_ALIASES)}")
+        head, _, rest = dotted.partition(".")
+        if head in ("forces", "joints"):
+            # arrays of tables are addressed by element name: forces.motor.start = 20
+            items = raw.get(head, []) if isinstance(raw.get(head, []), list) else []
+            name, _, sub = rest.partition(".")
+            hits = [t for t in items if isinstance(t, dict) and t.get("name") == name]
+            if not hits or not sub:
+                names = ", ".join(str(t.get("name")) for t in items if isinstance(t, dict)) or "none"
+                raise InputError(f"--set {key}: give {head}.NAME.KEY with NAME one of the [[{head}]] names "
+                                 f"({names})")
+            set_dotted(hits[0], sub, value)
+            continue
         set_dotted(raw, dotted, value)
     return parse_scene(raw, source=path, text=text)
 

@@ -149,8 +149,10 @@ def test_gravity_only_when_listed_and_set_overrides(tmp_path):
 
 
 def test_motor_drives_the_hinge_to_its_end_angle(tmp_path):
-    scene = _write(tmp_path, ROD + MOTOR)
-    s = run_nomo_json(["simulate", scene, "-o", tmp_path / "m", "--set", "t_end=2.0", "--no-plots"])
+    scene = _write(tmp_path, ROD + MOTOR.replace("start = 0.5", "start = 7.0"))
+    # array-of-tables elements are addressed by name: the motor's start back to 0.5 s
+    s = run_nomo_json(["simulate", scene, "-o", tmp_path / "m", "--set", "t_end=2.0", "--set",
+                       "forces.motor.start=0.5", "--no-plots"])
     assert s["final_joint_angles_deg"]["hinge"] == pytest.approx(90.0, abs=1e-6)
     with h5py.File(tmp_path / "m" / "results.h5") as h:
         t, phi = h["t"][:], h["outputs/angle.hinge"][:]
@@ -171,6 +173,8 @@ def test_input_errors_come_before_any_work(tmp_path):
     assert p.returncode == 2 and "does not exist; create it first" in p.stderr
     p = run_nomo(["simulate", scene, "-o", tmp_path / "x", "--set", "solver.dt=0.003"], check=False)
     assert p.returncode == 2 and "is not a whole multiple of solver.dt" in p.stderr
+    p = run_nomo(["simulate", scene, "-o", tmp_path / "x", "--set", "forces.nope.start=1"], check=False)
+    assert p.returncode == 2 and "give forces.NAME.KEY with NAME one of the [[forces]] names" in p.stderr
     p = run_nomo(["simulate", scene, "--variant", "nope", "-o", tmp_path / "x"], check=False)
     assert p.returncode == 2 and "variant 'nope' is not defined" in p.stderr
     assert not (tmp_path / "x").exists()

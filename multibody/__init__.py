@@ -17,16 +17,18 @@ from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia
 from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
 from multibody.latches import Latch
-from multibody.joints import FixedJoint, Joint, PointJoint, PrismaticJoint, RevoluteJoint, SphericalJoint
+from multibody.joints import (FixedJoint, InlineJoint, Joint, PinnedRevoluteJoint, PointJoint, PrismaticJoint,
+                              RevoluteJoint, SphericalJoint)
 from multibody.monitor import ValidityMonitor, ValidityWarning
 from multibody.motors import JointMotor
+from multibody.pulley_loops import PulleyLoop
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
 from multibody.system import System, rotation_about
 
 __all__ = [
     "Body", "BodyInertia", "CableLoop", "ConstantTorque", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
-    "GeometricStiffening", "Ground", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PointJoint", "PrismaticJoint",
+    "GeometricStiffening", "Ground", "InlineJoint", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PinnedRevoluteJoint", "PointJoint", "PrismaticJoint", "PulleyLoop",
     "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
     "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
     "rotation_about",

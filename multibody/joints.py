@@ -251,6 +251,46 @@ class RevoluteJoint(Joint):
         return float(np.arctan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0]))
 
 
+class PinnedRevoluteJoint(RevoluteJoint):
+    """The point seat of a two-seat hinge: a revolute joint (its frames, angle and axis for springs, motors and
+    latches) whose axis direction is held by an :class:`InlineJoint` at the second seat, so it holds only the
+    point (3 equations). Together: 3 + 2 = 5 equations, statically determinate (the axial force at this seat,
+    the radial forces shared by both), where a revolute joint plus a spherical joint at the second seat would
+    be over-constrained by 3.
+    """
+
+    n_equations = 3
+    kind = "revolute"
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        c1, c2 = _rows(len(joints), 3, 3)
+        return p2 - p1, c1, c2
+
+
+class InlineJoint(Joint):
+    """Point on a line: marker 2 stays on the line through marker 1 along the joint axis z₁ (2 equations,
+    d·x₁ = d·y₁ = 0 with d = p₂ − p₁); free to slide along it and to turn. The second seat of a two-seat hinge."""
+
+    n_equations = 2
+    kind = "inline"
+    needs_axis = True
+
+    @classmethod
+    def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        k = len(joints)
+        g = np.empty((k, 2))
+        c1, c2 = _rows(k, 2, 0)
+        d = p2 - p1
+        for r in (0, 1):
+            e = F1[:, :, r]
+            g[:, r] = np.einsum("ki,ki->k", d, e)
+            c1[:, r, 0:3] = -e
+            c2[:, r, 0:3] = e
+            c1[:, r, 3:6] = cross(e, d)
+        return g, c1, c2
+
+
 class FixedJoint(Joint):
     """Rigid connection: position and orientation locked (6 equations)."""
 
@@ -296,4 +336,4 @@ class PrismaticJoint(Joint):
 
 
 JOINT_TYPES = {"spherical": SphericalJoint, "revolute": RevoluteJoint, "fixed": FixedJoint,
-               "prismatic": PrismaticJoint}
+               "prismatic": PrismaticJoint, "inline": InlineJoint}

@@ -37,7 +37,7 @@ SCENE_KEYS = ("title", "t_end", "effects", "gravity")
 OUTPUT_KEYS = ("dt", "quantities", "markers")
 RIGID_KEYS = ("kind", "mass", "com", "inertia", "markers", "position", "orientation")
 FLEX_KEYS = ("kind", "body", "modes", "set", "effects", "position", "orientation")
-JOINT_KEYS = ("name", "type", "body1", "marker1", "body2", "marker2", "axis", "components")
+JOINT_KEYS = ("name", "type", "body1", "marker1", "body2", "marker2", "axis", "components", "pin")
 COMPONENTS = ("x", "y", "z")
 TIME_FUNCTIONS = ("constant", "sine")
 FORCE_KEYS = {
@@ -97,6 +97,7 @@ class Joint:
     marker2: str | None
     axis: tuple[float, float, float] | None    # unit vector in the inertial frame at t = 0
     components: tuple[str, ...] = ("x", "y", "z")   # spherical: the inertial translation components held
+    pin: tuple | None = None       # revolute: (marker on body1 or None on the ground, marker on body2) of a second seat
 
 
 @dataclass(frozen=True)
@@ -504,7 +505,24 @@ def _joints(src, items, bodies, ground_markers) -> tuple[Joint, ...]:
                 or len(set(comps)) != len(comps)):
             raise InputError(f"{src}: {where} components = {comps!r}: give distinct names from x, y, z "
                              "(the inertial translation components held), e.g. [\"x\", \"z\"]")
-        out.append(Joint(name, jt, b1, m1, b2, m2, axis, tuple(comps)))
+        pin = None
+        if "pin" in t:
+            if jt != "revolute":
+                raise InputError(f"{src}: {where}: pin (a second hinge seat) applies to revolute joints; remove it "
+                                 f"from the {jt} joint")
+            pv = t["pin"]
+            if not (isinstance(pv, list) and len(pv) == 2 and all(isinstance(x, str) for x in pv)):
+                raise InputError(f"{src}: {where} pin = {pv!r}: give the second seat's markers [marker on "
+                                 f"{b1}, marker on {b2}] (\"\" for the ground side)")
+            p1 = _marker(src, f"{where} pin marker1", b1, pv[0] or None, bodies, ground_markers,
+                         optional_on_ground=True)
+            p2 = _marker(src, f"{where} pin marker2", b2, pv[1] or None, bodies, ground_markers,
+                         optional_on_ground=True)
+            if p2 is None or (p1, p2) == (m1, m2) or p2 == m2:
+                raise InputError(f"{src}: {where} pin = {pv!r}: the second seat needs its own marker on {b2} "
+                                 f"(not {m2!r}, the first seat's)")
+            pin = (p1, p2)
+        out.append(Joint(name, jt, b1, m1, b2, m2, axis, tuple(comps), pin))
     return tuple(out)
 
 

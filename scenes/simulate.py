@@ -148,7 +148,7 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
     """The multibody System of ``scene`` (its variant applied already) with the modal data in ``modal_paths``."""
     from multibody import (MarkerLoad, RevoluteJoint, RotationalSpringDamper, SphericalJoint, SpringDamper, System,
                            flexible_body, rigid_body)
-    from multibody.joints import FixedJoint, PrismaticJoint
+    from multibody.joints import FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint
 
     check_simulation(scene)
     gravity = scene.gravity if "gravity" in scene.effects else None
@@ -183,6 +183,12 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
         m2 = marker(j.body2, j.marker2, j.name, (j.body1, j.marker1))
         if j.type == "spherical":
             joint = SphericalJoint(j.name, m1, m2, components=j.components)
+        elif j.type == "revolute" and j.pin is not None:
+            # a two-seat hinge: the point at this seat, the axis held by the second (statically determinate)
+            joint = PinnedRevoluteJoint(j.name, m1, m2, axis=j.axis)
+            pm1 = marker(j.body1, j.pin[0], f"{j.name}.pin", (j.body2, j.pin[1]))
+            pm2 = marker(j.body2, j.pin[1], f"{j.name}.pin", (j.body1, j.pin[0]))
+            joints[f"{j.name}.pin"] = sys.add_joint(InlineJoint(f"{j.name}.pin", pm1, pm2, axis=j.axis))
         elif j.type in ("revolute", "prismatic"):
             joint = kinds[j.type](j.name, m1, m2, axis=j.axis)
         else:

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from multibody import FixedJoint, PrismaticJoint, RevoluteJoint, SphericalJoint, System, flexible_body
+from multibody import (FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint, RevoluteJoint, SphericalJoint,
+                       System, flexible_body)
 from multibody.rotations import (cross, frame_with_axis, matrix_to_quaternion, quaternion_exp, quaternion_multiply,
                                  quaternion_to_matrix, rotation_and_tangent, rotation_vector_to_matrix, skew)
 from tests.multibody.bodies import cantilever_data
@@ -96,7 +97,8 @@ def test_marker_jacobians_by_finite_differences():
     assert np.abs(omega - ms.angular_velocity).max() < 1e-7 * np.abs(omega).max()
 
 
-@pytest.mark.parametrize("cls", [SphericalJoint, RevoluteJoint, FixedJoint, PrismaticJoint])
+@pytest.mark.parametrize("cls", [SphericalJoint, RevoluteJoint, FixedJoint, PrismaticJoint, InlineJoint,
+                                 PinnedRevoluteJoint])
 def test_joint_jacobians_by_finite_differences(cls):
     """G δw = d/ds g(x ∘ exp(s δw)) for each joint type between two deformed flexible bodies, with the joint
     frames defined at one configuration and evaluated at another (g ≠ 0, so every term of G counts)."""

@@ -205,6 +205,21 @@ def test_hinge_cable_loop_and_latch_checks(tmp_path):
     assert "capture_deg = -0.5: must not be negative" in error(tmp_path, BASE + latch + "capture_deg = -0.5\n")
 
 
+def test_two_seat_hinge_pin(tmp_path):
+    pinned = BASE.replace('marker2 = "hinge_y0_a"\naxis = [1, 0, 0]', 'marker2 = "hinge_y0_a"\naxis = [1, 0, 0]\n'
+                          'pin = ["tip_b", "hinge_y0_b"]')
+    assert scene(tmp_path, pinned).joints[1].pin == ("tip_b", "hinge_y0_b")
+    assert "pin (a second hinge seat) applies to revolute joints" in error(
+        tmp_path, BASE + '[[joints]]\nname = "s"\ntype = "spherical"\nbody1 = "yoke"\nmarker1 = "tip_b"\n'
+                         'body2 = "panel1"\nmarker2 = "hinge_y0_b"\npin = ["tip_a", "hinge_y0_a"]\n')
+    assert "pin = ['tip_b']: give the second seat's markers" in error(tmp_path, pinned.replace(
+        'pin = ["tip_b", "hinge_y0_b"]', 'pin = ["tip_b"]'))
+    assert "pin marker2 names marker 'seat_c', which is not an interface of body 'panel1'" in error(
+        tmp_path, pinned.replace('"hinge_y0_b"]', '"seat_c"]'))
+    assert "the second seat needs its own marker on panel1 (not 'hinge_y0_a'" in error(
+        tmp_path, pinned.replace('"hinge_y0_b"]', '"hinge_y0_a"]'))
+
+
 def test_solver_table_checks(tmp_path):
     s = scene(tmp_path, BASE + "[solver]\ndt = 0.001\n[output]\ndt = 0.01\n")
     assert s.solver == {"dt": 0.001, "rho_inf": 0.9, "tol": 1e-8, "output_every": 10}

@@ -1,9 +1,21 @@
 """Our integrator against Exudyn, side by side in one run, on the same modal data: the hinged panel chain.
 
-    .venv/bin/python bench/bench_exudyn.py [--panels 1 2 4] [--modes 5 10 20] [--t-end 20] [--window 4]
-                                           [--ladder 4e-3 2e-3 1e-3 5e-4] [--quick] [--no-exudyn]
+    .venv/bin/python bench/bench_exudyn.py [--panel lattice|fe] [--panels 1 2 4] [--modes 5 10 20] [--t-end 20]
+                                           [--window 4] [--ladder 4e-3 2e-3 1e-3 5e-4] [--quick] [--no-exudyn]
+                                           [-o out/bench-exudyn]
 
-The model (both codes): n = 1, 2, 4 free-free synthetic lattice panels (multibody.synthetic: 9 × 7 × 2
+Two panels (--panel): ``lattice`` (default, below) and ``fe``: the FE panel of bench/cases/fe_panel.toml
+(aluminium plate 2.0 × 1.5 × 0.025 m, P2 tetrahedra, 13,707 DOFs, 202.5 kg, 20 free-free Buckens eigenmodes,
+Rayleigh β = 1e-4 s, full mode shapes), reduced once by ``nomo reduce ... --exudyn`` into OUT/cache (keyed by
+the body file's hash; about 2 s); m = 5, 10 use its first m modes. Ours reads the .h5 (flexible_body, the
+interfaces edge0 = side_x0 at x = 0 and edge1 = side_x1 at x = 2 m); Exudyn gets the exported .npz cut to m
+modes (ObjectFFRFreducedOrderInterface.SetWithDictionary) and MarkerSuperElementRigid on all 93 nodes of each
+edge face with the file's patch-area weights (∫N_k dA / A: 0 at the 32 P2 vertex nodes, the dual of our Bᵀ's
+translation). The plate's thickness is along y, so there the hinge axes are z and gravity is −y; the compared
+corner is (2, 0, 0). Its default ladder is 2e-3 1e-3 5e-4 2.5e-4 s (the corner ringing of 5 modes at 27–79 Hz
+needs 5e-4 s or less). Everything else (accuracy, timing, report) is as for the lattice.
+
+The lattice model (both codes): n = 1, 2, 4 free-free synthetic lattice panels (multibody.synthetic: 9 × 7 × 2
 point masses and bars, 2.0 × 1.5 × 0.025 m, 202 kg — the panel of multibody.benchmarks), m = 5, 10, 20
 free-free eigenmodes each (scipy eigh, Buckens/mean-axis frame, the six rigid modes left out,
 mass-normalised), stiffness-proportional Rayleigh damping β = 1e-4 s on the modal coordinates (same
@@ -40,7 +52,9 @@ parallel.numberOfThreads = 1: both codes run on one core.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
+import subprocess
 import platform
 import sys
 import time
@@ -66,6 +80,9 @@ BETA = 1e-4                 # stiffness-proportional Rayleigh damping (s), both 
 OUT_DT = 0.02               # output period (s): a whole multiple of every ladder step
 ANGLE_TARGET = 1e-3         # rad
 DEFLECTION_TARGET = 1e-2    # of the reference's peak |u|
+FE_BODY = os.path.join(ROOT, "bench", "cases", "fe_panel.toml")
+DEFAULT_OUT = os.path.join(ROOT, "out", "bench-exudyn")
+AXES = {"y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
 # ------------------------------------------------------------------ the model, shared
@@ -88,10 +105,88 @@ class PanelModel:
         self.point = {k: X[v].mean(axis=0) for k, v in self.faces.items()}
         self.corner = int(np.where((X[:, 0] > 2.0 - 1e-9) & (X[:, 1] < 1e-9) & (X[:, 2] < 1e-9))[0][0])
         self.Phi_corner = self.Phi[3 * self.corner:3 * self.corner + 3]
+        self.weights = {k: np.full(v.size, 1.0 / v.size) for k, v in self.faces.items()}   # equal: our rigid fit
+        self.gravity, self.axis = GRAVITY, "y"
+        self.label = "free-free lattice panels (9 x 7 x 2 nodes)"
+
+
+def fe_panel_paths(out_dir: str = DEFAULT_OUT) -> tuple[str, str]:
+    """(modal data .h5, Exudyn .npz) of bench/cases/fe_panel.toml in OUT/cache, named by the body file's hash."""
+    with open(FE_BODY, "rb") as f:
+        key = hashlib.sha256(f.read()).hexdigest()[:12]
+    cache = os.path.join(out_dir, "cache")
+    return os.path.join(cache, f"fe_panel-{key}.h5"), os.path.join(cache, f"fe_panel-{key}.npz")
+
+
+def fe_panel_files(out_dir: str = DEFAULT_OUT) -> tuple[str, str]:
+    """fe_panel_paths, reduced once by `nomo reduce` if not there yet."""
+    h5, npz = fe_panel_paths(out_dir)
+    cache = os.path.dirname(h5)
+    if not (os.path.exists(h5) and os.path.exists(npz)):
+        os.makedirs(cache, exist_ok=True)
+        cmd = [sys.executable, "-m", "scenes.cli", "reduce", FE_BODY, "-o", h5, "--exudyn", npz]
+        print("reducing the FE panel:", " ".join(cmd), flush=True)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=ROOT, check=True)
+        print(f"  reduced in {time.perf_counter() - t0:.1f} s", flush=True)
+    return h5, npz
+
+
+class FEPanelModel:
+    """The FE panel of bench/cases/fe_panel.toml (nomo reduce: P2 tetrahedra, 20 Buckens eigenmodes, full shapes,
+    Rayleigh beta in the file), its first ``n_modes`` modes; the same attributes as PanelModel, plus the Exudyn
+    fields of the exported npz cut to those modes. Plate builder axes: thickness along y, hinge faces x = 0
+    (edge0 = side_x0) and x = 2 (edge1 = side_x1), hinge axes along z, gravity -y."""
+
+    def __init__(self, n_modes: int, h5: str, npz: str):
+        from reduction.modal_data import read_modal_data
+
+        self.n_modes = m = n_modes
+        self.data = read_modal_data(h5)
+        d = self.data
+        if d.n_modes < m:
+            raise SystemExit(f"{h5}: {d.n_modes} modes, {m} asked")
+        self.X = X = np.array(d["/mesh/node_coordinates"])
+        self.Phi = np.array(d["/modes/shapes"])[:, :m]
+        self.omega2 = (2 * np.pi * np.asarray(d.frequencies_hz[:m])) ** 2
+        Kr, Dr = np.array(d["/reduced/stiffness"])[:m, :m], np.array(d["/reduced/damping"])[:m, :m]
+        self.beta = float(np.trace(Dr) / np.trace(Kr))
+        if not np.allclose(Dr, self.beta * Kr, rtol=1e-9, atol=1e-12 * np.abs(Dr).max()):
+            raise SystemExit(f"{h5}: /reduced/damping is not stiffness-proportional (Exudyn's beta K_r)")
+        names = ("edge0", "edge1")
+        self.faces = {k: np.array(d[f"/interfaces/{k}/nodes"], dtype=int) for k in names}
+        self.weights = {k: np.array(d[f"/interfaces/{k}/weights"], dtype=float) for k in names}
+        self.motion = {k: np.array(d[f"/interfaces/{k}/motion"])[:, :m] for k in names}
+        self.point = {k: np.asarray(d.attr(f"/interfaces/{k}", "point"), dtype=float).reshape(3) for k in names}
+        L = X[:, 0].max()
+        self.corner = int(np.argmin(np.linalg.norm(X - np.array([L, 0.0, 0.0]), axis=1)))   # the free corner
+        self.Phi_corner = self.Phi[3 * self.corner:3 * self.corner + 3]
+        self.gravity, self.axis = (0.0, GRAVITY[2], 0.0), "z"
+        self.label = (f"free-free FE panels (bench/cases/fe_panel.toml: P2 tetrahedra, {3 * X.shape[0]:,} DOFs, "
+                      f"{d.attr('/', 'title', '')})")
+        with np.load(npz, allow_pickle=True) as z:
+            f = {k: z[k] for k in z.files}
+        f["modeBasis"] = f["modeBasis"][:, :m]
+        for k in ("massMatrixReduced", "stiffnessMatrixReduced", "mPsiTildePsi"):
+            f[k] = f[k][:3 * m if k == "mPsiTildePsi" else m, :m]
+        f["mPsiTildePsiTilde"] = f["mPsiTildePsiTilde"][:3 * m, :3 * m]
+        for k in ("mPhitTPsi", "mXRefTildePsi"):
+            f[k] = f[k][:, :m]
+        for k in ("mPhitTPsiTilde", "mXRefTildePsiTilde"):
+            f[k] = f[k][:, :3 * m]
+        info = np.array(f["infoList"])
+        info[0], info[5] = m, info[4] + m
+        f["infoList"] = info
+        f["rigidBodyNodeType"] = str(f["rigidBodyNodeType"])
+        f["postProcessingModes"] = {}
+        if not np.allclose(f["modeBasis"], self.Phi, rtol=0, atol=0):
+            raise SystemExit(f"{npz} and {h5}: different mode bases (reduce both in one `nomo reduce`)")
+        self.exudyn_fields = f
 
 
 def observables(model: PanelModel, t, A, q) -> dict:
-    """t (k,), A (k, n, 3, 3), q (k, n, m) -> hinge angles (k, n) rad, corner displacement (k, 3) m."""
+    """t (k,), A (k, n, 3, 3), q (k, n, m) -> hinge angles (k, n) rad about the model's hinge axis, corner
+    displacement (k, 3) m."""
     n = A.shape[1]
 
     def frame(i, name):
@@ -103,7 +198,8 @@ def observables(model: PanelModel, t, A, q) -> dict:
     for i in range(n):
         Q0 = frame(i, "edge0")
         R = Q0 if prev is None else np.swapaxes(prev, 1, 2) @ Q0
-        angles.append(np.unwrap(np.arctan2(R[:, 0, 2], R[:, 0, 0])))
+        s, c = (R[:, 0, 2], R[:, 0, 0]) if model.axis == "y" else (R[:, 1, 0], R[:, 0, 0])
+        angles.append(np.unwrap(np.arctan2(s, c)))
         prev = frame(i, "edge1")
     return {"t": np.asarray(t), "angles": np.stack(angles, axis=1), "corner": q[:, -1] @ model.Phi_corner.T}
 
@@ -127,7 +223,8 @@ def meets(err: dict) -> bool:
 
 # ------------------------------------------------------------------ ours
 def run_ours(model: PanelModel, n_panels: int, dt: float, t_end: float) -> dict:
-    sys_ = panel_chain(n_panels, model.data, model.n_modes, gravity=GRAVITY, damping=True)
+    sys_ = panel_chain(n_panels, model.data, model.n_modes, gravity=model.gravity, damping=True,
+                       axis=AXES[model.axis])
     integ = GeneralizedAlpha(sys_, dt, RHO_INF, output_every=max(1, int(round(OUT_DT / dt))))
     t0 = time.perf_counter()
     res = integ.run(t_end)
@@ -166,31 +263,38 @@ class ExudynChain:
         import exudyn.itemInterface as eii
 
         self.exu, self.model, self.n = exu, model, n_panels
-        fem = FEMinterface()
-        fem.nodes = {"Position": model.X.copy()}
-        fem.massMatrix = sp.csr_matrix(model.lat.mass_matrix())
-        fem.stiffnessMatrix = sp.csr_matrix(model.lat.stiffness_matrix())
-        fem.modeBasis = {"matrix": model.Phi.copy(), "type": "NormalModes"}
-        fem.eigenValues = model.omega2.copy()
-        cms = ObjectFFRFreducedOrderInterface(fem, roundMassMatrix=0, roundStiffnessMatrix=0)
+        if hasattr(model, "lat"):
+            fem = FEMinterface()
+            fem.nodes = {"Position": model.X.copy()}
+            fem.massMatrix = sp.csr_matrix(model.lat.mass_matrix())
+            fem.stiffnessMatrix = sp.csr_matrix(model.lat.stiffness_matrix())
+            fem.modeBasis = {"matrix": model.Phi.copy(), "type": "NormalModes"}
+            fem.eigenValues = model.omega2.copy()
+            cms = ObjectFFRFreducedOrderInterface(fem, roundMassMatrix=0, roundStiffnessMatrix=0)
+        else:       # the npz of `nomo reduce --exudyn`, cut to m modes (what LoadFromFile does, from a dict)
+            cms = ObjectFFRFreducedOrderInterface()
+            cms.SetWithDictionary(model.exudyn_fields)
+            cms.massMatrixFFRFreduced = np.zeros((cms.nODE2FFRFreduced, cms.nODE2FFRFreduced))
+            cms.massMatrixFFRFreduced[0:3, 0:3] = cms.Mtt
+            cms.massMatrixFFRFreduced[cms.nODE2rigid:, cms.nODE2rigid:] = cms.massMatrixReduced
         self.cms = cms
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
         ground = mbs.AddObject(eii.ObjectGround())
         prev = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localPosition=list(model.point["edge0"])))
         step = model.point["edge1"] - model.point["edge0"]
-        # the joint's z axis along y: columns of R are the joint axes in marker coordinates
-        R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+        # the joint's z axis along the hinge axis: columns of R are the joint axes in marker coordinates
+        R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]) if model.axis == "y" else np.eye(3)
         self.sensors = []
         for i in range(n_panels):
-            d = cms.AddObjectFFRFreducedOrder(mbs, positionRef=list(i * step), gravity=list(GRAVITY),
+            d = cms.AddObjectFFRFreducedOrder(mbs, positionRef=list(i * step), gravity=list(model.gravity),
                                               stiffnessProportionalDamping=model.beta)
             body = d["oFFRFreducedOrder"]
             mk = {}
             for name, nodes in model.faces.items():
                 mk[name] = mbs.AddMarker(eii.MarkerSuperElementRigid(
                     bodyNumber=body, meshNodeNumbers=[int(k) for k in nodes],
-                    weightingFactors=[1.0 / nodes.size] * nodes.size, offset=[0.0, 0.0, 0.0]))
+                    weightingFactors=[float(w) for w in model.weights[name]], offset=[0.0, 0.0, 0.0]))
             mbs.AddObject(eii.ObjectJointRevoluteZ(markerNumbers=[prev, mk["edge0"]], rotationMarker0=R,
                                                    rotationMarker1=R))
             prev = mk["edge1"]
@@ -288,13 +392,19 @@ def main(argv=None) -> int:
     ap.add_argument("--ladder", type=float, nargs="+", default=None)
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: t_end 2 s, window 0.5 s, ladder 2e-3 1e-3 5e-4, dt_ref = dt_min / 2")
+    ap.add_argument("--panel", choices=("lattice", "fe"), default="lattice",
+                    help="lattice (default): the synthetic 9 x 7 x 2 lattice, 14-node hinge markers; fe: "
+                         "bench/cases/fe_panel.toml reduced by `nomo reduce` (P2 tets, 93-node hinge markers)")
+    ap.add_argument("-o", "--output", default=DEFAULT_OUT,
+                    help="output folder: OUT/cache holds the reduced FE panel (default: out/bench-exudyn/)")
     ap.add_argument("--no-exudyn", action="store_true")
     ap.add_argument("--exudyn-debug-build", action="store_true", help="Exudyn's default (checked) module")
     args = ap.parse_args(argv)
     t_end = 2.0 if args.quick else args.t_end
     window = args.window if args.window is not None else (0.5 if args.quick else 4.0)
     window = min(window, t_end)
-    ladder = sorted(args.ladder or ([2e-3, 1e-3, 5e-4] if args.quick else [4e-3, 2e-3, 1e-3, 5e-4]), reverse=True)
+    default_ladder = [4e-3, 2e-3, 1e-3, 5e-4] if args.panel == "lattice" else [2e-3, 1e-3, 5e-4, 2.5e-4]
+    ladder = sorted(args.ladder or ([2e-3, 1e-3, 5e-4] if args.quick else default_ladder), reverse=True)
     dt_ref = ladder[-1] / (2 if args.quick else 4)
     exu = None if args.no_exudyn else import_exudyn(fast=not args.exudyn_debug_build)
 
@@ -303,15 +413,26 @@ def main(argv=None) -> int:
         version = exu.config.Version() if hasattr(exu, "config") else exu.GetVersionString()
         print(f"exudyn {version} ({'fast' if getattr(sys, 'exudynFast', False) else 'default'}"
               " build)")
-    print(f"chain of free-free lattice panels, gravity {GRAVITY[2]} m/s^2 z, rho_inf {RHO_INF}, Rayleigh beta "
-          f"{BETA} s, simulated {t_end:g} s")
+    fe = fe_panel_files(args.output) if args.panel == "fe" else None
+
+    def make_model(m):
+        return FEPanelModel(m, *fe) if fe else PanelModel(m)
+
+    probe = make_model(min(args.modes))
+    g_axis = "xyz"[int(np.argmax(np.abs(probe.gravity)))]
+    print(f"chain of {probe.label}, gravity {min(probe.gravity):g} m/s^2 {g_axis}, hinge axes {probe.axis}, "
+          f"rho_inf {RHO_INF}, Rayleigh beta {probe.beta:g} s, simulated {t_end:g} s")
+    print("Exudyn hinge markers: MarkerSuperElementRigid on " + ", ".join(
+        f"{k} {v.size} nodes ({int(np.count_nonzero(probe.weights[k] > 1e-12))} with nonzero weight)"
+        for k, v in probe.faces.items()) + "; weights: " + ("equal (the lattice's rigid fit)" if fe is None else
+        "the patch-area weights of the modal data file (/interfaces/*/weights, int N_k dA / A)"))
     print(f"accuracy: each code against itself at dt_ref = {dt_ref:g} s over the first {window:g} s; target: hinge "
           f"angles <= {ANGLE_TARGET:g} rad and corner deflection <= {100 * DEFLECTION_TARGET:g} % of its peak; "
           f"ladder {' '.join(f'{d:g}' for d in ladder)} s; the chosen dt is timed over the full {t_end:g} s")
     codes = ["ours"] + (["exudyn"] if exu is not None else [])
     rows = []
     for m in args.modes:
-        model = PanelModel(m)
+        model = probe if m == probe.n_modes else make_model(m)
         for n in args.panels:
             chain = ExudynChain(exu, model, n) if exu is not None else None
 

@@ -65,3 +65,26 @@ def test_ours_and_exudyn_agree_on_the_hinged_panel(bench, model):
     assert d["angle"] < 1e-7, d
     assert d["corner"] < 5e-8, d
     assert d["peak"] > 1e-4, d                                           # the panel deforms: not vacuous
+
+
+def test_ours_and_exudyn_agree_on_the_fe_panel(bench):
+    """The same check on the FE panel of bench/cases/fe_panel.toml (P2 tets, 13.7k DOFs, 93-node Exudyn markers
+    with the file's area weights), when `bench_exudyn.py --panel fe` has cached its reduction in
+    out/bench-exudyn/cache (the default suite does not reduce it). Measured over 0.2 s at Δt = 1e-3 s: ~1e-8 rad
+    and ~1e-8 m apart, each code's Δt error ~1e-5 rad."""
+    exu = pytest.importorskip("exudyn")
+    pytest.importorskip("exudyn.FEM")
+    h5, npz = bench.fe_panel_paths()
+    if not (os.path.exists(h5) and os.path.exists(npz)):
+        pytest.skip(f"no cached FE panel ({h5}): run bench/bench_exudyn.py --panel fe --quick once")
+    model = bench.FEPanelModel(5, h5, npz)
+    assert model.faces["edge0"].size == model.faces["edge1"].size == 93
+    assert abs(model.weights["edge0"].sum() - 1.0) < 1e-12
+    ours = bench.run_ours(model, 1, DT, T_END)
+    theirs = bench.ExudynChain(exu, model, 1).run(DT, T_END)
+    assert np.allclose(ours["t"], theirs["t"])
+    assert abs(ours["angles"][-1, 0]) > 0.1                              # it fell
+    d = bench.compare(theirs, ours)
+    assert d["angle"] < 1e-7, d
+    assert d["corner"] < 5e-8, d
+    assert d["peak"] > 1e-4, d

@@ -83,21 +83,21 @@ def main(argv=None) -> int:
                      "latched": f"{len(lat)}/{len(s['latch_times_s'])}",
                      "latch_first_s": min(lat) if lat else None, "latch_last_s": max(lat) if lat else None,
                      "spread_max_deg": sp.get("max_deg"), "spread_final_deg": sp.get("final_deg"),
-                     "ex_peak_mm": 1e3 * abs(s["peaks"]["panel6.centre.ex"]["value"]),
-                     "ery_peak_mrad": 1e3 * abs(s["peaks"]["panel6.centre.ery"]["value"]),
+                     "ex_peak_um": 1e6 * abs(s["peaks"]["panel6.centre.ex"]["value"]),
+                     "ery_peak_urad": 1e6 * abs(s["peaks"]["panel6.centre.ery"]["value"]),
                      "steps": s["counters"]["steps"], "newton": s["counters"]["newton_iterations"],
                      "rejected": s["counters"]["rejected_steps"], "max_g": s["drift"]["max_constraint"]})
         print(json.dumps(rows[-1], default=float), flush=True)
 
     print()
     print(f"{'variant':<20} {'modes y/p':>9} {'reduce s':>9} {'simulate s':>10} {'ms/step':>8} {'latched':>7} "
-          f"{'latch s':>15} {'spread deg':>10} {'|ex| mm':>8} {'|ery| mrad':>10} {'rejected':>8}")
+          f"{'latch s':>15} {'spread deg':>10} {'|ex| um':>8} {'|ery| urad':>10} {'rejected':>8}")
     for r in rows:
         lt = "-" if r["latch_first_s"] is None else f"{r['latch_first_s']:.1f}-{r['latch_last_s']:.1f}"
         sp = "-" if r["spread_max_deg"] is None else f"{r['spread_max_deg']:.2f}"
         print(f"{r['variant']:<20} {r['modes_yoke']:>4}/{r['modes_panel']:<4} {r['reduction_s']:9.1f} "
               f"{r['simulation_s']:10.1f} {r['ms_per_step']:8.2f} {r['latched']:>7} {lt:>15} {sp:>10} "
-              f"{r['ex_peak_mm']:8.3f} {r['ery_peak_mrad']:10.3f} {r['rejected']:8d}")
+              f"{r['ex_peak_um']:8.3f} {r['ery_peak_urad']:10.2f} {r['rejected']:8d}")
     with open(os.path.join(out, "table.json"), "w") as fh:
         json.dump({"machine": machine(), "rows": rows}, fh, indent=2, default=float)
     _plot(hist, os.path.join(out, "fig12.png"))
@@ -114,11 +114,11 @@ def _plot(hist, path) -> None:
     fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for v, (t, ex, ery) in hist.items():
         if ex is not None:
-            ax[0].plot(t, 1e3 * np.asarray(ex), lw=0.8, label=v)
+            ax[0].plot(t, 1e6 * np.asarray(ex), lw=0.8, label=v)
         if ery is not None:
-            ax[1].plot(t, 1e3 * np.asarray(ery), lw=0.8, label=v)
-    ax[0].set_ylabel("panel 6 centre, flexible x [mm]")
-    ax[1].set_ylabel("panel 6 centre, flexible rot. y [mrad]")
+            ax[1].plot(t, 1e6 * np.asarray(ery), lw=0.8, label=v)
+    ax[0].set_ylabel("panel 6 centre, flexible x [µm]")
+    ax[1].set_ylabel("panel 6 centre, flexible rot. y [µrad]")
     ax[1].set_xlabel("t [s]")
     ax[0].legend(fontsize=8)
     for a in ax:

@@ -222,6 +222,19 @@ def test_deployment_scene_jump_out(tmp_path):
     cables = {k: v for k, v in s["peaks"].items() if k.startswith("cable.")}
     assert len(cables) == 12 and all(v["value"] > 0 for v in cables.values())
     assert {"panel6.centre.ex", "panel6.centre.ery"} <= set(s["peaks"])
+    # the cache: one yoke and one panel file (six panels share it); a rerun computes nothing, a variant that
+    # changes only the yoke's mode set computes only the yoke's file
+    cache = tmp_path / "cache"
+    files = {f.name: f.stat().st_mtime_ns for f in cache.glob("*.h5")}
+    assert len(files) == 2
+    common = ["--set", "t_end=0.2", "--body-set", "mesh.size=0.3", "--cache", cache, "--no-plots"]
+    run_nomo_json(["simulate", "solar_array_deployment", "-o", tmp_path / "again", *common])
+    assert {f.name: f.stat().st_mtime_ns for f in cache.glob("*.h5")} == files
+    v = run_nomo_json(["simulate", "solar_array_deployment", "-o", tmp_path / "v19", "--variant", "yoke19_panel8",
+                       *common])
+    after = {f.name: f.stat().st_mtime_ns for f in cache.glob("*.h5")}
+    assert len(after) == 3 and all(after[k] == files[k] for k in files)
+    assert v["variant"] == "yoke19_panel8"
 
 
 def test_two_ranks_give_the_same_numbers(tmp_path):

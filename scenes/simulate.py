@@ -139,18 +139,12 @@ def _placement_point(scene_body, body, marker: str) -> np.ndarray:
     return np.asarray(scene_body.placement.position, dtype=float) + R @ body.markers[marker].point
 
 
-def check_simulation(scene: Scene) -> None:
-    """What the integrator cannot do, found before anything is computed (nothing at present: every effect
-    the scene schema knows is built)."""
-
-
 def build_system(scene: Scene, modal_paths: dict) -> Setup:
     """The multibody System of ``scene`` (its variant applied already) with the modal data in ``modal_paths``."""
     from multibody import (MarkerLoad, RevoluteJoint, RotationalSpringDamper, SphericalJoint, SpringDamper, System,
                            flexible_body, rigid_body)
     from multibody.joints import FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint
 
-    check_simulation(scene)
     gravity = scene.gravity if "gravity" in scene.effects else None
     sys = System(gravity=gravity)
     bodies = {}

@@ -35,7 +35,7 @@ def run(args) -> int:
     from scenes.commands.reduce_cmd import _overrides
     from scenes.library import resolve
     from scenes.plan import make_plan
-    from scenes.simulate import check_simulation, ensure_modal_data, load_scene_with
+    from scenes.simulate import ensure_modal_data, load_scene_with
 
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
@@ -44,7 +44,6 @@ def run(args) -> int:
     if args.variant is not None:
         scene.with_variant(args.variant)            # checks the name before any work
     sc = scene.with_variant(args.variant)
-    check_simulation(sc)
     stem = os.path.splitext(os.path.basename(path))[0]
     outdir = os.path.abspath(args.output or (stem + (f"-{args.variant}" if args.variant else "")))
     parent = os.path.dirname(outdir)

@@ -136,6 +136,17 @@ def _dot_rows(F1, F2, pairs, g, c1, c2, row0: int) -> None:
 _LOCK3 = ((0, 1), (1, 2), (2, 0))
 
 
+def _line_rows(F1, d, g, c1, c2, row0: int) -> None:
+    """Rows d·x₁ = d·y₁ = 0 (marker 2 on the line along z₁ through marker 1), d = p₂ − p₁:
+    a₁ = −e, a₂ = e, b₁ = e × d (δe = δπ₁ × e)."""
+    for r in (0, 1):
+        e = F1[:, :, r]
+        g[:, row0 + r] = np.einsum("ki,ki->k", d, e)
+        c1[:, row0 + r, 0:3] = -e
+        c2[:, row0 + r, 0:3] = e
+        c1[:, row0 + r, 3:6] = cross(e, d)
+
+
 _AXES = ("x", "y", "z")
 
 
@@ -281,13 +292,7 @@ class InlineJoint(Joint):
         k = len(joints)
         g = np.empty((k, 2))
         c1, c2 = _rows(k, 2, 0)
-        d = p2 - p1
-        for r in (0, 1):
-            e = F1[:, :, r]
-            g[:, r] = np.einsum("ki,ki->k", d, e)
-            c1[:, r, 0:3] = -e
-            c2[:, r, 0:3] = e
-            c1[:, r, 3:6] = cross(e, d)
+        _line_rows(F1, p2 - p1, g, c1, c2, 0)
         return g, c1, c2
 
 
@@ -320,13 +325,7 @@ class PrismaticJoint(Joint):
         g = np.empty((k, 5))
         c1, c2 = _rows(k, 5, 0)
         _dot_rows(F1, F2, _LOCK3, g, c1, c2, 0)
-        d = p2 - p1
-        for r, i in enumerate((0, 1)):
-            e = F1[:, :, i]
-            g[:, 3 + r] = np.einsum("ki,ki->k", d, e)
-            c1[:, 3 + r, 0:3] = -e
-            c2[:, 3 + r, 0:3] = e
-            c1[:, 3 + r, 3:6] = cross(e, d)
+        _line_rows(F1, p2 - p1, g, c1, c2, 3)
         return g, c1, c2
 
     @staticmethod

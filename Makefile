@@ -9,12 +9,16 @@ PY    := $(VENV)/bin/python
 # Debian packages, used as the system ships them (never pip-installed).
 DEB_PACKAGES := python3-dolfinx python3-petsc4py python3-slepc4py python3-mpi4py \
 	python3-gmsh gmsh python3-h5py python3-scipy python3-matplotlib python3-pytest \
-	python3-venv python3-setuptools libopenblas0-pthread mpi-default-bin
+	python3-pytest-xdist python3-venv python3-setuptools libopenblas0-pthread mpi-default-bin
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 DEMO_OUT ?= demo-output
 PYTEST_ARGS ?=
+# The default and slow suites run their test files on one pytest worker per core (pytest-xdist;
+# a file's tests stay on one worker, so module fixtures are built once). TEST_JOBS=1 runs serially.
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+XDIST := $(if $(filter-out 0 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile,)
 
-.PHONY: all setup deb venv demo test test-mpi test-slow bench clean
+.PHONY: all setup deb venv demo test test-mpi test-slow test-portability bench clean
 
 all: test
 
@@ -50,11 +54,21 @@ $(VENV)/.exudyn-tried: | $(VENV)/.nomo-installed
 demo: setup
 	$(VENV)/bin/nomo demo -o $(DEMO_OUT)
 
+# The default suite (pyproject: -m 'not slow'); its last line is a one-line summary (tests/conftest.py).
 test: setup
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest $(XDIST) $(PYTEST_ARGS)
 
+# The long runs the default suite leaves out (each builds its own inputs); CI runs them on the host release.
 test-slow: setup
-	$(PY) -m pytest -m slow $(PYTEST_ARGS)
+	$(PY) -m pytest -m slow $(XDIST) $(PYTEST_ARGS)
+
+# The tests that compare 2 MPI ranks with 1 (marker `mpi`; each starts its own `mpirun -n 2`).
+test-mpi: setup
+	$(PY) -m pytest -m mpi $(PYTEST_ARGS)
+
+# The round-off-level tests under several OpenBLAS kernels and 1 and 2 BLAS threads (docs/ci.md).
+test-portability: setup
+	bash .ci/portability.sh $(PY)
 
 bench: setup
 	$(PY) bench/run_all.py

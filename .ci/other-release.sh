@@ -19,6 +19,7 @@
 #   NOMO_CI_MIRROR      Debian mirror (default http://deb.debian.org/debian)
 #   NOMO_CI_NO_UNSHARE  set to 1 to mount in the host's mount namespace
 #   NOMO_CI_REPORT      file to write key=value results to (used by .ci/run)
+#   TEST_JOBS           pytest workers for the default command (default: nproc; 1 = serial)
 #   PYTEST_ARGS         extra pytest arguments for the default command
 #                       (same meaning as in the Makefile)
 #   PYTEST_ADDOPTS, CI, TERM, COLUMNS, OMP_NUM_THREADS, OPENBLAS_NUM_THREADS
@@ -29,10 +30,10 @@ export LC_ALL=C
 # Bump RECIPE_VERSION whenever the way the root is built changes: the stamp
 # is a hash of it, the release and the package list, and a root whose stamp
 # differs is rebuilt from nothing.
-RECIPE_VERSION="nomo-ci-root-2"
+RECIPE_VERSION="nomo-ci-root-3"
 PACKAGES=(python3-dolfinx python3-petsc4py python3-slepc4py python3-mpi4py
           python3-gmsh gmsh python3-h5py python3-scipy python3-matplotlib
-          python3-pytest python3-setuptools libopenblas0-pthread mpi-default-bin)
+          python3-pytest python3-pytest-xdist python3-setuptools libopenblas0-pthread mpi-default-bin)
 CACHE=${NOMO_CI_CACHE:-/var/cache/nomo-ci}
 MIRROR=${NOMO_CI_MIRROR:-http://deb.debian.org/debian}
 SELF="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)/$(basename "${BASH_SOURCE[0]}")"
@@ -356,7 +357,10 @@ T_MOUNT=$(since "$t")
 
 if (( $# == 0 )); then
     # shellcheck disable=SC2206  # PYTEST_ARGS is split on spaces, as make does
-    set -- python3 -m pytest -p no:cacheprovider ${PYTEST_ARGS:-}
+    # One pytest worker per core, as `make test` (TEST_JOBS=1: serial).
+    jobs=${TEST_JOBS:-$(nproc)}
+    xdist=(); (( jobs > 1 )) && xdist=(-n "$jobs" --dist loadfile)
+    set -- python3 -m pytest -p no:cacheprovider "${xdist[@]}" ${PYTEST_ARGS:-}
 fi
 log "running in $OTHER: (cd /nomo && $*)"
 t=$EPOCHREALTIME

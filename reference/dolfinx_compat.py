@@ -4,7 +4,11 @@ nomo supports DOLFINx 0.5.2 (Debian 12) and 0.9 (Debian 13); 0.10/0.11 changes
 known from upstream are prepared where cheap (``dolfinx.io.gmsh`` replacing
 ``gmshio``, ``model_to_mesh`` returning a named tuple, ``assemble_matrix``'s
 diagonal keyword renamed). Every other module calls these functions and never
-branches on the version. Facts: shared/notes/dolfinx-versions.md.
+branches on the version. The differences handled here: 0.9 replaced
+``VectorFunctionSpace``/``FunctionSpace`` by ``functionspace`` with a shape
+tuple, renamed ``jit_params`` to ``jit_options`` (and the JIT's default table
+``DOLFINX_DEFAULT_JIT_PARAMETERS`` to ``DOLFINX_DEFAULT_JIT_OPTIONS``), and
+raises when a topology connectivity is read before it is created.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ import dolfinx.fem
 import dolfinx.fem.petsc
 import dolfinx.geometry
 import dolfinx.io
+import dolfinx.jit
 import numpy as np
 from petsc4py import PETSc
 
@@ -29,6 +34,20 @@ if VERSION < (0, 9, 0):
     # the root handler at INFO: keep that handler to warnings and errors.
     for _handler in logging.getLogger().handlers:
         _handler.setLevel(logging.WARNING)
+
+
+# The JIT's wait for a form another process is compiling. FFCx marks a form as "being compiled" by
+# creating its .c file and makes every other process wait for the finished module for `timeout`
+# seconds (default 10), then raise TimeoutError. Two runs on one machine with an empty cache (two
+# `mpirun` jobs, a test suite beside another, a benchmark) compile the same forms at once, and on a
+# loaded 2-core machine one large form takes a minute: the waiting run failed. Wait up to 15 minutes
+# instead (a compile that dies leaves its .c behind; FFCx's error then names the file to remove).
+JIT_TIMEOUT_S = 900
+_jit_defaults = getattr(dolfinx.jit, "DOLFINX_DEFAULT_JIT_OPTIONS", None) \
+    or getattr(dolfinx.jit, "DOLFINX_DEFAULT_JIT_PARAMETERS", None)
+if _jit_defaults is not None and "timeout" in _jit_defaults:
+    _value, _doc = _jit_defaults["timeout"]
+    _jit_defaults["timeout"] = (max(int(_value), JIT_TIMEOUT_S), _doc)
 
 
 def _gmsh_io():

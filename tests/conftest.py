@@ -60,3 +60,57 @@ def run_python(code: str, ranks: int = 1, timeout: float = 600):
     if proc.returncode != 0:
         raise AssertionError(f"python snippet (ranks={ranks}) exited {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
     return proc
+
+
+# ---------------------------------------------------------------- one-line summary
+# `make test` ends with one line: passed, failed, skipped (grouped by reason), deselected, wall time.
+# It is printed at unconfigure, after pytest's own summary, so it is the run's last line (xdist workers
+# stay silent; the controller prints it).
+_SUMMARY: dict = {}
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    reason = longrepr[2] if isinstance(longrepr, tuple) and len(longrepr) == 3 else str(longrepr)
+    reason = reason.removeprefix("Skipped: ").strip()
+    for cut in ("; ", ": ", " ("):          # the reason's first clause: the fix follows in pytest's -ra list
+        reason = reason.split(cut, 1)[0]
+    return reason[:60]
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if hasattr(config, "workerinput"):
+        return
+    import time
+
+    stats = terminalreporter.stats
+    counts = {k: len([r for r in stats.get(k, []) if getattr(r, "when", "call") in ("call", "setup", "teardown")])
+              for k in ("passed", "failed", "error", "skipped", "xfailed", "xpassed")}
+    counts["deselected"] = len(stats.get("deselected", []))
+    reasons: dict[str, int] = {}
+    for r in stats.get("skipped", []):
+        key = _skip_reason(r)
+        reasons[key] = reasons.get(key, 0) + 1
+    start = getattr(terminalreporter, "_sessionstarttime", None)
+    _SUMMARY.update(counts=counts, reasons=reasons, exitstatus=int(exitstatus),
+                    wall=(time.time() - start) if start else None, markexpr=config.getoption("markexpr", ""))
+
+
+def pytest_unconfigure(config):
+    if hasattr(config, "workerinput") or not _SUMMARY or config.getoption("collectonly", False):
+        return
+    c, reasons = _SUMMARY["counts"], _SUMMARY["reasons"]
+    parts = [f"{c['passed']} passed"]
+    parts += [f"{c[k]} {k}" for k in ("failed", "error", "xfailed", "xpassed") if c[k]]
+    if c["skipped"]:
+        why = "; ".join(f"{n}× {reason}" for reason, n in sorted(reasons.items(), key=lambda kv: -kv[1]))
+        parts.append(f"{c['skipped']} skipped ({why})")
+    else:
+        parts.append("0 skipped")
+    if c["deselected"]:
+        parts.append(f"{c['deselected']} deselected (-m {_SUMMARY['markexpr']!r})" if _SUMMARY["markexpr"]
+                     else f"{c['deselected']} deselected")
+    wall = _SUMMARY["wall"]
+    verdict = "PASSED" if _SUMMARY["exitstatus"] == 0 else f"FAILED (pytest exit {_SUMMARY['exitstatus']})"
+    line = f"nomo tests {verdict}: " + ", ".join(parts) + (f" in {wall:.1f} s ({wall / 60:.1f} min)" if wall is not None else "")
+    print(line, flush=True)

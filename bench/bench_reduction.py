@@ -8,7 +8,7 @@
    Cholesky factor, the six rigid modes deflated) against scipy.sparse.linalg.eigsh
    with shift-invert on K, M converted to CSR — default ``eigsh(sigma=...)`` (SuperLU,
    COLAMD) and eigsh given ``splu(K − σM, permc_spec="MMD_AT_PLUS_A")`` as OPinv, scipy's
-   best ordering here (notes/performance.md). eigsh cannot deflate, so it computes
+   best ordering here (about 2x faster than the default). eigsh cannot deflate, so it computes
    20 + 6 pairs and the six rigid ones are dropped. Targets: ours >= 4x faster than
    the default, >= 2x faster than the splu variant; the frequencies must agree.
 2. Frequency-response modes for every carried load of all the panel's interfaces
@@ -20,7 +20,7 @@
 
 Parts 1 and 2 run in this process on one rank, with one BLAS thread (set below unless
 given), as MUMPS and SuperLU both use BLAS. Run it alone on the machine: with another
-process on the 2 cores the 2-rank timings mean nothing (notes/performance.md); the load
+process on the 2 cores the 2-rank timings mean nothing (a 2-rank run measured 1.4x slower than 1 rank that way); the load
 average is printed before each part.
 """
 from __future__ import annotations

@@ -4,7 +4,7 @@ at least 100,000 DOFs, on 1 and 2 ranks, printed side by side in one run.
     .venv/bin/python bench/bench_reference.py [--ranks 1 2] [--panel-size 0.07] [--skip-panel]
 
 Run it alone on the machine: with another process on the 2 cores the 2-rank
-timings are meaningless (notes/performance.md). Each row is one
+timings are meaningless (a 2-rank run measured 1.4x slower than 1 rank that way). Each row is one
 `mpirun -n R nomo reference CASE --set analysis.type=...` process, so the
 times include start-up, meshing and JIT (the JSON's wall_s is measured
 inside nomo from the first line of the command; the mesh is built by the

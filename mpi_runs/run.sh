@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # mpirun -n RANKS nomo ARGS..., with one BLAS thread per rank (MUMPS uses no OpenMP here;
-# one BLAS thread per rank was as fast as two: notes/performance.md).
+# one BLAS thread per rank was as fast as two, measured on the 2-core machine at 147k DOFs).
 set -euo pipefail
 if [ $# -lt 2 ]; then echo "usage: $0 RANKS nomo-arguments..." >&2; exit 2; fi
 ranks=$1; shift

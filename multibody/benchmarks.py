@@ -2,7 +2,7 @@
 
     python -m multibody.benchmarks --panels 1 2 4 --modes 5 10 20 --t-end 2 [--modal-data panel.h5]
 
-The panel chain is the pendulum of notes/exudyn.md: n panels (default: the
+The panel chain is the pendulum Exudyn's FFRF examples time: n panels (default: the
 synthetic lattice plate 2.0 × 1.5 × 0.025 m, 202 kg, of multibody.synthetic,
 or any modal data file with interfaces ``edge0`` and ``edge1``), released
 horizontally under gravity, the first hinged to the ground at its edge0

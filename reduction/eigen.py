@@ -29,15 +29,15 @@ DEFAULT_OPTIONS: dict[str, object] = {
     "st_ksp_type": "preonly",
     "st_pc_type": "cholesky",
     "st_pc_factor_mat_solver_type": "mumps",
-    # MUMPS ordering SCOTCH (7=3) gave the fastest solves (notes/performance.md).
+    # MUMPS ordering SCOTCH (7=3) gave the fastest solves (all orderings within ±15 %, 147k-DOF panel).
     "st_mat_mumps_icntl_7": 3,
 }
 # Shift σ = −(2π·1 Hz)²: keeps K − σM positive definite for free bodies (Cholesky works)
 # and sits below every elastic eigenvalue, so the nearest eigenvalues are the lowest.
 DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
 # Storage of K and M inside the solve: "sbaij" (a symmetric block copy, reduction.symmetric_storage:
-# the products with M, not the factorisation, dominate; 3.2x faster on the 156k-DOF Q2 panel,
-# notes/performance.md) or "aij" (the matrices as given).
+# the products with M, not the factorisation, dominate; 3.2x faster on the 156k-DOF Q2 panel)
+# or "aij" (the matrices as given).
 STORAGES = ("sbaij", "aij")
 DEFAULT_STORAGE = "sbaij"
 # Largest accepted relative residual ||Kx - λMx|| / (|λ| ||x||) of a returned pair.

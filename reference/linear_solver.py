@@ -12,7 +12,7 @@ DEFAULT_OPTIONS = {
     "ksp_type": "preonly",
     "pc_type": "cholesky",
     "pc_factor_mat_solver_type": "mumps",
-    "mat_mumps_icntl_7": 3,   # SCOTCH ordering (notes/performance.md)
+    "mat_mumps_icntl_7": 3,   # SCOTCH ordering: the fastest solves of MUMPS's orderings (all within ±15 %)
     "mat_mumps_icntl_24": 1,  # detect null pivots: a singular K is reported, not solved silently
 }
 

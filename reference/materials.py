@@ -7,7 +7,7 @@ carries its default materials; ``--material`` overrides them.
 The CFRP entry is a quasi-isotropic laminate's in-plane equivalent; the
 panel entry is the equivalent solid of a solar-panel sandwich
 (CFRP face sheets on aluminium honeycomb, 25 mm thick, about 3 kg/m^2 with
-cells): E_eq = 5 GPa and rho_eq = 120 kg/m^3 as in DESIGN.md.
+cells): E_eq = 5 GPa and rho_eq = 120 kg/m^3 (120 kg/m^3 x 0.025 m = 3 kg/m^2).
 """
 from __future__ import annotations
 

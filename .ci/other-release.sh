@@ -30,10 +30,11 @@ export LC_ALL=C
 # Bump RECIPE_VERSION whenever the way the root is built changes: the stamp
 # is a hash of it, the release and the package list, and a root whose stamp
 # differs is rebuilt from nothing.
-RECIPE_VERSION="nomo-ci-root-3"
+RECIPE_VERSION="nomo-ci-root-5"
 PACKAGES=(python3-dolfinx python3-petsc4py python3-slepc4py python3-mpi4py
           python3-gmsh gmsh python3-h5py python3-scipy python3-matplotlib
-          python3-pytest python3-pytest-xdist python3-setuptools libopenblas0-pthread mpi-default-bin)
+          python3-pytest python3-pytest-xdist python3-setuptools python3-pip libopenblas0-pthread
+          mpi-default-bin)
 CACHE=${NOMO_CI_CACHE:-/var/cache/nomo-ci}
 MIRROR=${NOMO_CI_MIRROR:-http://deb.debian.org/debian}
 SELF="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)/$(basename "${BASH_SOURCE[0]}")"
@@ -67,6 +68,28 @@ STAMP_FILE=".nomo-ci-stamp"          # inside the root
 STAMP=$(printf '%s\n' "$RECIPE_VERSION" "$OTHER" "${PACKAGES[@]}" | sha256sum | cut -c1-16)
 
 stamp_ok() { [[ -f $ROOT/$STAMP_FILE && $(head -n1 "$ROOT/$STAMP_FILE") == "$STAMP" ]]; }
+
+# ------------------------------------------------------------ exudyn (optional)
+install_exudyn() {
+    local root=$1 pyver hostpy wheels=$1/var/tmp/nomo-wheels
+    pyver=$(in_chroot "$root" python3 -c 'import sys; print("%d.%d" % sys.version_info[:2])' </dev/null) || pyver=
+    for hostpy in "$REPO/.venv/bin/python" python3; do
+        command -v "$hostpy" >/dev/null 2>&1 && "$hostpy" -m pip --version >/dev/null 2>&1 && break
+        hostpy=
+    done
+    mkdir -p "$wheels"
+    if [[ -n $pyver && -n $hostpy ]] \
+        && "$hostpy" -m pip download -q --disable-pip-version-check --timeout 20 --retries 1 --no-deps \
+               --only-binary=:all: --python-version "$pyver" -d "$wheels" exudyn </dev/null >>"$CACHE/$OTHER-apt.log" 2>&1 \
+        && in_chroot "$root" sh -c 'python3 -m pip install -q --break-system-packages --no-index --no-deps \
+               --disable-pip-version-check /var/tmp/nomo-wheels/exudyn-*.whl' </dev/null >>"$CACHE/$OTHER-apt.log" 2>&1
+    then
+        log "exudyn installed (wheel for Python $pyver fetched by the host's pip)"
+    else
+        log "exudyn not installed (optional: its tests skip; log $CACHE/$OTHER-apt.log)"
+    fi
+    rm -rf "$wheels"
+}
 
 # ------------------------------------------------------------ mount helpers
 # Mount points under $CACHE as this mount namespace sees them, newest last.
@@ -251,6 +274,11 @@ build_root() {
         || { tail -n 30 "$CACHE/$OTHER-apt.log" >&2 || true
              die "apt-get install failed inside the $OTHER root (full log: $CACHE/$OTHER-apt.log)"; }
     in_chroot "$BUILD_DIR" apt-get clean </dev/null
+    # Exudyn, the optional `bench` extra, as `make setup` installs it in the host's venv, so that its
+    # cross-check tests run under this release too. The wheel is fetched by the host's pip (which knows
+    # this machine's index and certificates) for the root's Python, then installed inside from the
+    # file. Not fatal: without PyPI those tests skip.
+    install_exudyn "$BUILD_DIR"
     kill_chroot_procs "$BUILD_DIR"
     umount_all
     log "apt-get install of ${#PACKAGES[@]} packages done [$(since "$t")]"

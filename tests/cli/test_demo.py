@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from tests.conftest import run_nomo
+from tests.tolerances import gamma
 
 
 def test_demo_runs_end_to_end(tmp_path):
@@ -13,7 +16,8 @@ def test_demo_runs_end_to_end(tmp_path):
     assert "blas" in proc.stdout and "dolfinx" in proc.stdout  # the system header
     assert "final hinge angles [deg]" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["t_end"] == 2.0
+    # the end of the step grid, t0 + n·dt: dt's representation and the product round, γ_2 relative
+    assert summary["t_end"] == pytest.approx(2.0, rel=gamma(2))
     assert set(summary["final_joint_angles_deg"]) == {"root", "h1", "h2", "h3", "h4", "h5", "h6"}
     for f in ("results.h5", "outputs.csv", "plots/hinge_angles.png", "plots/cable_forces.png",
               "plots/marker_panel6_centre.png"):

@@ -12,6 +12,13 @@ from meshes.errors import InputError, MeshError
 from meshes.gmsh_tools import add_physical, entities_in_box
 from meshes.options import MeshOptions
 from meshes.primitives import INTERFACES, build_bar
+from tests.meshes.roundoff import QUALITY_EVAL
+from tests.tolerances import EPS, gamma
+
+
+def _half_unit(value: float) -> float:
+    """Half a unit in the 6th significant digit: the resolution of a number printed with %.6g."""
+    return 0.5 * 10.0 ** (math.floor(math.log10(abs(value))) - 5) if value else 0.0
 
 
 def _discrete_cells(cells):
@@ -46,6 +53,7 @@ def _two_boxes():
     return a, b, shared[0]
 
 
+@pytest.mark.roundoff
 def test_report_of_a_good_mesh(session):
     build_bar(MeshOptions(hex=True))
     report = check_model(required_volumes=["steel"], required_surfaces=INTERFACES)
@@ -54,8 +62,9 @@ def test_report_of_a_good_mesh(session):
     assert report.n_nodes == 5 * 5 * 81  # 27-node hexahedra on a 2 x 2 x 40 grid
     assert report.volumes["steel"][1] == 160
     assert report.surfaces["end0"][1] == 4 and report.surfaces["side_x0"][1] == 80
-    # an undistorted box grid: every scaled Jacobian is 1 (up to round-off)
-    assert report.worst_quality == pytest.approx(1.0, abs=1e-12)
+    # an undistorted box grid: every scaled Jacobian is 1 up to its evaluation's round-off (QUALITY_EVAL,
+    # 7e-15; H = 1); a sheared or tapered cell anywhere would score below 1 by its shear, 1e-3 or more
+    assert report.worst_quality == pytest.approx(1.0, abs=QUALITY_EVAL)
     assert report.quality_measure == "scaled Jacobian"
 
 
@@ -94,12 +103,15 @@ def test_inverted_cell_reports_element_and_location(session):
     gmsh.model.mesh.setNode(int(tags[k]), [xyz[k, 0] + 1.0, xyz[k, 1], xyz[k, 2]], [])
     with pytest.raises(MeshError, match=r"inverted cell: element \d+ has scaled Jacobian -[0-9.e-]+ at \(") as err:
         check_model()
-    # the worst point is a corner at the moved node or a Gauss point of a cell next to it
+    # the worst point is a corner at the moved node or a Gauss point of a cell next to it: within one
+    # cell length (1/40 m) of z = 0.5, and x no further out than the moved node (1.025 m). The message
+    # prints the point with %.6g, so the values read back carry up to half a unit in their 6th digit.
     text = str(err.value)
     x, y, z = (float(v) for v in text.split(" at (")[1].split(")")[0].split(","))
-    assert abs(z - 0.5) <= 0.025 + 1e-9 and x <= 1.05
+    assert abs(z - 0.5) <= 0.025 + _half_unit(z) and x <= 1.05 + _half_unit(x)
 
 
+@pytest.mark.roundoff
 def test_degenerate_cell(session):
     # A tetrahedron 1e-5 high over a unit base. Its Jacobian columns are the
     # edges from node 0: det 1e-5, norms 1, 1, |(0.3, 0.3, 1e-5)|, so the
@@ -107,16 +119,26 @@ def test_degenerate_cell(session):
     _discrete_cells([(4, [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0.3, 0.3, 1e-5)])])
     with pytest.raises(MeshError, match=r"degenerate cell: element 1 has scaled Jacobian 3\.33e-05 at \(0, 0, 0\)"):
         check_model()
-    # the same cell passes a threshold below its quality
+    # the same cell passes a threshold below its quality. The flat cell is ill-conditioned: H = √2/q =
+    # 4.2e4 amplifies the rounding of J's columns (γ_4 each: gmsh's 4-term sums of coordinates <= 1 m)
+    # and of the determinant: relative bound H (3 γ_4 + γ_6) + γ_16 (the norms and this test's own
+    # expression) = 1.7e-10, while a wrong normalisation (the √2, a missing column) is 30 % or more off.
     expected = math.sqrt(2) * 1e-5 / math.hypot(0.3, 0.3, 1e-5)
-    assert check_model(min_quality=1e-6).worst_quality == pytest.approx(expected, rel=1e-9)
+    H = math.sqrt(2) / expected
+    rel = H * (3 * gamma(4) + gamma(6)) + gamma(16)
+    assert check_model(min_quality=1e-6).worst_quality == pytest.approx(expected, rel=rel)
 
 
+@pytest.mark.roundoff
 def test_regular_tetrahedron_scores_one(session):
     s = math.sqrt(8 / 9), math.sqrt(2 / 9), math.sqrt(2 / 3)
     # node order of gmsh's reference tetrahedron: positive orientation
     _discrete_cells([(4, [(0, 0, 1), (s[0], 0, -1 / 3), (-s[1], -s[2], -1 / 3), (-s[1], s[2], -1 / 3)])])
-    assert check_model().worst_quality == pytest.approx(1.0, rel=1e-12)
+    # The corners are the regular tetrahedron's rounded to doubles (ε/2 relative each); q's sensitivity
+    # to them, Σ_j |∂q/∂x_j| |x_j|, is 2 (by differentiation at this cell), so the rounded cell scores
+    # 1 ± ε; the evaluation adds γ_32·H with H = √2 (QUALITY_EVAL). A tetrahedron normalised without
+    # the √2 would score 0.71.
+    assert check_model().worst_quality == pytest.approx(1.0, abs=EPS + math.sqrt(2) * QUALITY_EVAL)
 
 
 def test_mixed_cell_types(session):

@@ -10,6 +10,8 @@ from meshes.checks import check_model, group_centroid, group_measure
 from meshes.errors import InputError
 from meshes.options import MeshOptions
 from meshes.primitives import BAR_DEFAULTS, INTERFACES, PLATE_DEFAULTS, build_bar, build_plate
+from tests.meshes.roundoff import measure_bound
+from tests.tolerances import gamma
 
 VARIANTS = [
     pytest.param(MeshOptions(), id="tet-p2"),
@@ -19,12 +21,20 @@ VARIANTS = [
 ]
 BUILDERS = [pytest.param(build_bar, BAR_DEFAULTS, id="bar"), pytest.param(build_plate, PLATE_DEFAULTS, id="plate")]
 
-# A box is exactly representable at both orders: volumes and areas by Gauss
-# quadrature of straight-sided cells are exact up to round-off, summed over
-# ~10^3-10^4 cells (relative ~1e-13 seen); 1e-10 leaves room for that.
-RTOL_EXACT = 1e-10
+# A box is exactly representable at both orders: volumes and areas by Gauss quadrature of
+# straight-sided cells are exact up to round-off, which tests/meshes/roundoff.measure_bound bounds from
+# the mesh itself (gmsh's rule table, each cell's det J with its cancellation X/h, γ_n over the Gauss
+# terms: 1e-13 to 1e-11 relative here). The closed forms L·w·h, w·h, w/2 ... are at most 2 roundings
+# (γ_2). A missing cell layer or a face on the wrong side is 1e-3 off or more.
+CLOSED_FORM = gamma(2)
 
 
+def volume_rel(nominal: float) -> float:
+    """Relative round-off bound of group_measure(3, 'steel') against the closed form ``nominal``."""
+    return measure_bound(3, "steel").rel(nominal) + CLOSED_FORM
+
+
+@pytest.mark.roundoff
 @pytest.mark.parametrize("builder, defaults", BUILDERS)
 @pytest.mark.parametrize("options", VARIANTS)
 def test_default_box_passes_checks_with_exact_geometry(session, q, builder, defaults, options):
@@ -35,16 +45,20 @@ def test_default_box_passes_checks_with_exact_geometry(session, q, builder, defa
     assert q.cell_type_names() == {("Hexahedron " + ("27" if options.order == 2 else "8")) if options.hex
                                  else ("Tetrahedron " + ("10" if options.order == 2 else "4"))}
     L, w, h = defaults["length"], defaults["width"], defaults["height"]
-    assert group_measure(3, "steel") == pytest.approx(L * w * h, rel=RTOL_EXACT)
-    np.testing.assert_allclose(group_centroid(3, "steel"), [w / 2, h / 2, L / 2], rtol=0, atol=RTOL_EXACT * L)
+    bound = measure_bound(3, "steel")
+    assert group_measure(3, "steel") == pytest.approx(L * w * h, rel=bound.rel(L * w * h) + CLOSED_FORM)
+    np.testing.assert_allclose(group_centroid(3, "steel"), [w / 2, h / 2, L / 2], rtol=0,
+                               atol=bound.centroid + CLOSED_FORM * L)
     faces = {
         "end0": (w * h, [w / 2, h / 2, 0]), "end1": (w * h, [w / 2, h / 2, L]),
         "side_x0": (h * L, [0, h / 2, L / 2]), "side_x1": (h * L, [w, h / 2, L / 2]),
         "side_y0": (w * L, [w / 2, 0, L / 2]), "side_y1": (w * L, [w / 2, h, L / 2]),
     }
     for name, (area, centroid) in faces.items():
-        assert group_measure(2, name) == pytest.approx(area, rel=RTOL_EXACT), name
-        np.testing.assert_allclose(group_centroid(2, name), centroid, rtol=0, atol=RTOL_EXACT * L, err_msg=name)
+        bound = measure_bound(2, name)
+        assert group_measure(2, name) == pytest.approx(area, rel=bound.rel(area) + CLOSED_FORM), name
+        np.testing.assert_allclose(group_centroid(2, name), centroid, rtol=0, atol=bound.centroid + CLOSED_FORM * L,
+                                   err_msg=name)
 
 
 def test_default_bar_has_a_few_thousand_nodes_at_order_2(session):
@@ -53,13 +67,14 @@ def test_default_bar_has_a_few_thousand_nodes_at_order_2(session):
     assert 1000 < report.n_nodes < 5000, report.summary()
 
 
+@pytest.mark.roundoff
 @pytest.mark.parametrize("size", [0.05, 0.025])
 def test_bar_hex_divisions_follow_size(session, q, size):
     # The 1 % frequency test: 0.05 x 0.05 x 2.5 m at --size 0.05 and 0.025.
     build_bar(MeshOptions(size=size, hex=True), length=2.5)
     n = math.ceil(0.05 / size - 1e-9)
     assert q.n_cells() == n * n * math.ceil(2.5 / size - 1e-9)
-    assert group_measure(3, "steel") == pytest.approx(2.5 * 0.05 * 0.05, rel=RTOL_EXACT)
+    assert group_measure(3, "steel") == pytest.approx(2.5 * 0.05 * 0.05, rel=volume_rel(2.5 * 0.05 * 0.05))
 
 
 def test_bar_tet_size_controls_edge_length(session, q):
@@ -77,10 +92,11 @@ def test_bar_tet_size_controls_edge_length(session, q):
     assert counts[0] < 1.5 * counts[0] < counts[1] < counts[2], counts
 
 
+@pytest.mark.roundoff
 def test_plate_hex_has_options_layers_through_thickness(session, q):
     build_plate(MeshOptions(hex=True, layers=3, order=1))
     assert q.n_cells() == 20 * 20 * 3  # default size: min(width, length) / 20
-    assert group_measure(3, "steel") == pytest.approx(0.01, rel=RTOL_EXACT)
+    assert group_measure(3, "steel") == pytest.approx(0.01, rel=volume_rel(0.01))  # 1 x 1 x 0.01 m
 
 
 def test_material_names_the_volume(session):

@@ -9,9 +9,12 @@ rest the floating-frame equations reduce exactly to the linear modal model
 
 which scipy's solve_ivp (Radau, rtol 1e-10) integrates independently. The
 integrator (trapezoidal, ρ∞ = 1) has the relative phase error (ωh)²/12 per
-radian: at h = 1e-4 s and the first mode (16.7 Hz for the bar, 10 Hz for
-the lattice) it is 1e-5 per radian, 1e-3 of the peak over the runs here, so
-the tolerance is 5e-3 of the peak tip displacement and the rate is fitted.
+radian: at h = 1e-4 s and the modes that carry the tip response (16.7 Hz
+for the bar; 10.1 and 17.8 Hz for the lattice) it is ≤ 1e-5 per radian;
+over the ≤ 100 rad of the runs here that is ≤ 1e-3 of the peak even if all
+of the response turned at that rate (the smooth load drives mostly a
+forced response, so the measured errors are 4e-5 to 1e-3), so the
+tolerance is 5e-3 of the peak tip displacement and the rate is fitted.
 
 Bodies: the lattice cantilever (tests/multibody/bodies.py) and a small steel
 bar reduced by `nomo reduce` (clamped frame at the root, 4 eigenmodes and
@@ -24,7 +27,7 @@ examples/reference/transient_cantilever.toml`, 0.3 s): a 20 × 20 mm, 1 m
 steel cantilever with a suddenly applied 100 N tip force, ζ = 2 % Rayleigh
 damping between 15 and 100 Hz; the same bar reduced with 12 eigenmodes and
 the 6 static tip modes must stay within 2 % of the nodal tip history
-(measured 1.3 %, mostly from the clamp: the example fixes the root face by
+(measured 1.2 %, mostly from the clamp: the example fixes the root face by
 Dirichlet conditions, the reduction's clamped frame its rigid fit). With the
 same clamp in both (slow test) the difference falls with the modes kept to
 below 1e-4.
@@ -45,6 +48,8 @@ from multibody import (FixedJoint, GeneralizedAlpha, MarkerLoad, System, Validit
 from reduction.modal_data import read_modal_data
 from tests.conftest import ROOT, run_nomo
 from tests.multibody.bodies import cantilever_data
+from tests.multibody.bounds import newton_constraint_bound
+from tests.tolerances import sum_bound
 
 
 def ramp_and_harmonic(F0, f_hz, t_ramp):
@@ -87,17 +92,19 @@ def run_tip(data, force, h, T, every):
     x0 = tip.point
     res = GeneralizedAlpha(sys, h, rho_inf=1.0, output_every=every,
                            outputs={"tip": lambda st: st.marker(tip).position - x0}).run(T)
-    return res
+    return res, sys
 
 
 def _compare(data, F0, f_hz, t_ramp, T, hs):
     force = ramp_and_harmonic(F0, f_hz, t_ramp)
     errs = []
     for h in hs:
-        res = run_tip(data, force, h, T, int(round(1e-3 / h)))
+        res, sys = run_tip(data, force, h, T, int(round(1e-3 / h)))
         ref = modal_reference(data, force, res.t)
         errs.append(np.abs(res.outputs["tip"] - ref).max() / np.abs(ref).max())
-        assert res.max_constraint < 1e-12, f"the base moved: max |g| = {res.max_constraint:.3g}"
+        # the base's fixed joint to the Newton tolerance (tests/multibody/bounds.py)
+        g_tol = newton_constraint_bound(sys, res.x[-1:])
+        assert res.max_constraint <= g_tol, f"the base moved: max |g| = {res.max_constraint:.3g}"
     return np.array(errs), res
 
 
@@ -146,13 +153,28 @@ damping = {{ type = "rayleigh", alpha = {alpha}, beta = {beta} }}
 """
 
 
+@pytest.mark.roundoff
+def test_reduced_bar_interfaces(small_bar):
+    """The clamped frame and the interface reference points of the `nomo reduce` file."""
+    data = small_bar
+    assert data.attr("/", "frame") == "clamped"
+    body = flexible_body(data, "bar", damping=True)
+    # The clamped frame interface: the rigid fit of the root face vanishes for every mode; what is left is
+    # the round-off of the fit, a weighted sum over the face's nodal components whose terms are at most of
+    # the size of the modes' interface motions (the tip's: 1.2e2 per unit q); an unclamped frame has root
+    # motions of that size
+    n_root = 3 * np.asarray(data["/interfaces/root/weights"]).size
+    scale = np.abs(body.markers["tip"].motion).max()
+    assert np.abs(body.markers["root"].motion).max() <= sum_bound(n_root, scale)
+    # the tip face's reference point: a mean of its nodes' coordinates (≤ 1 m), exact but for rounding
+    n_tip = np.asarray(data["/interfaces/tip/weights"]).size
+    assert np.allclose(body.markers["tip"].point, [0.01, 0.01, 1.0], rtol=0, atol=sum_bound(n_tip, 1.0))
+
+
 def test_reduced_bar_matches_linear_modal_model(small_bar):
     """The same comparison on a `nomo reduce` file (interface points, damping and shapes as written there)."""
     data = small_bar
     assert data.attr("/", "frame") == "clamped"
-    body = flexible_body(data, "bar", damping=True)
-    assert np.abs(body.markers["root"].motion).max() < 1e-12          # the clamped frame interface
-    assert np.allclose(body.markers["tip"].point, [0.01, 0.01, 1.0])
     hs = np.array([4e-4, 2e-4, 1e-4])
     errs, res = _compare(data, (0.0, 20.0, 5.0), 30.0, 0.02, 0.2, hs)
     assert errs[-1] < 5e-3, f"tip history differs by {errs[-1]:.2e} of its peak at h = 1e-4 s"
@@ -163,8 +185,10 @@ def test_reduced_bar_matches_linear_modal_model(small_bar):
 def test_reduced_bar_buckling_factor_is_eulers(tmp_path):
     """`nomo reduce` with geometric_stiffness = true: an axial tip compression P = 0.3 P_E gives the validity
     monitor's load factor 1/μ (K + μ K_geo(L) singular, L = the tip load) ≈ P / P_E, P_E = π²EI/(4L²) of the
-    clamped-free bar (6,909 N); the 0.05 m mesh's FE buckling load lies within 1 % of it. At 0.6 P_E the monitor
-    warns (loads above half the buckling load), with geometric stiffening on or off."""
+    clamped-free bar (6,909 N); the 0.05 m mesh's FE buckling load lies within 1 % of it (a modelling
+    tolerance: shear flexibility lowers the load by P_E/κGA = 2.6e-4, and the 20 elements along the bar and the
+    4 + 6 modes of the reduction change it by less; measured 5e-6). At 0.6 P_E the monitor warns (loads above
+    half the buckling load), with geometric stiffening on or off."""
     body_file = tmp_path / "bar.toml"
     body_file.write_text(BAR_BODY.format(size=0.05, eigen=4, alpha=3.2782, beta=5.5358e-5).replace(
         "[options]", "[options]\ngeometric_stiffness = true"))
@@ -225,7 +249,8 @@ def _tip_error(data, modes, t_ref, u_ref):
     # the reference's step and scheme: Newmark average acceleration = generalised-α with ρ∞ = 1
     res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0, outputs={"tip": lambda st: st.marker(tip).position - x0}).run(
         t_ref[-1])
-    assert np.allclose(res.t, t_ref)
+    # the same grid n·1e-3 s (each side's times a few ulps from it; a step off would be 1e-3 s)
+    assert np.allclose(res.t, t_ref, rtol=0, atol=1e-9)
     u = res.outputs["tip"][:, 1]
     return float(np.abs(u - u_ref[:, 1]).max() / np.abs(u_ref[:, 1]).max())
 

@@ -8,9 +8,18 @@ The independent reference, written here without the invariants:
 
 with J̇_k w a central difference of J_k(x ∘ exp(s w)) w. The clamped-frame
 modes of the lattice cantilever have nonzero C_t, C_r, so every invariant
-and every quadratic velocity term counts. Tolerances: M and f_gravity are
-sums of the same products in another order (rounding, 1e-13 relative);
-J̇ w has the difference's truncation error O(s²|w|³) ~ 1e-10 relative.
+and every quadratic velocity term counts.
+
+Tolerances: the two routes are the same products m_k (·)(·) summed in
+another order — over the N = 54 particles here, inside the invariants there,
+which the equations then combine with q (≤ 1 + m + m² = 43 terms) and with A
+(3-term products). Every term passes through fewer than 128 additions, so
+each result is within γ_128·Σ|terms| of the exact one (tests/tolerances.py),
+Σ|terms| the same sums taken of absolute values; the difference of the two
+routes is within twice that. J̇ w adds the central difference's truncation
+and round-off (tests/multibody/bounds.py). The bounds are
+~1e-13 relative, while a missing or wrong invariant term (a q-dependent
+inertia term is ~q² ~ 1e-3 of the inertia at q ~ 0.05) is orders above.
 """
 from __future__ import annotations
 
@@ -21,8 +30,15 @@ from multibody import System, flexible_body
 from multibody.rotations import quaternion_to_matrix, skew
 from multibody.state import State
 from tests.multibody.bodies import cantilever_data, cantilever_lattice
+from tests.multibody.bounds import central_difference_bound
+from tests.tolerances import sum_bound
+
+pytestmark = pytest.mark.roundoff
 
 RNG = np.random.default_rng(3)
+
+#: The longest chain of additions a term goes through in either route (see the module docstring).
+DEPTH = 128
 
 
 def _particle_jacobians(sys, x, nodes, Phi):
@@ -44,6 +60,11 @@ def _random_state(sys, m):
     return x, RNG.normal(size=sys.n_w), RNG.normal(size=sys.n_w)
 
 
+def _routes_bound(scale):
+    """Both routes within γ_DEPTH·Σ|terms| of the exact value: their difference within twice that."""
+    return 2 * sum_bound(DEPTH, scale)
+
+
 @pytest.mark.parametrize("gravity", [None, (0.3, -1.0, -9.81)])
 def test_equations_match_particle_kinetics(gravity):
     data = cantilever_data(6)
@@ -59,17 +80,34 @@ def test_equations_match_particle_kinetics(gravity):
     J = _particle_jacobians(sys, x, lat.nodes, Phi)
     mk = lat.masses
     M_ref = np.einsum("k,kji,kjl->il", mk, J, J)
-    assert np.abs(M[0] - M_ref).max() < 1e-13 * np.abs(M_ref).max()
+    absJ = np.abs(J)
+    M_abs = np.einsum("k,kji,kjl->il", mk, absJ, absJ)                # Σ_k m_k |J_k|ᵀ|J_k|
+    assert np.all(np.abs(M[0] - M_ref) <= _routes_bound(M_abs))
     s = 1e-5
-    Jp = _particle_jacobians(sys, sys.advance(x, s * w), lat.nodes, Phi)
-    Jm = _particle_jacobians(sys, sys.advance(x, -s * w), lat.nodes, Phi)
-    Jdw = np.einsum("kij,j->ki", (Jp - Jm) / (2 * s), w)
-    f_ref = np.einsum("k,kji,kj->i", mk, J, np.einsum("kij,j->ki", J, wd) + Jdw)
+
+    def Jw_along(u):
+        return np.einsum("kij,j->ki", _particle_jacobians(sys, sys.advance(x, u * w), lat.nodes, Phi), w)
+
+    Jdw = (Jw_along(s) - Jw_along(-s)) / (2 * s)
+    # J̇_k w: its error per component (J entries ≤ |s_k| + 1, times |w|), entering through Σ m_k |J_k|ᵀ
+    fd = central_difference_bound(Jw_along, s, float(np.abs(absJ @ np.abs(w)).max()))
+    inertial = np.einsum("kij,j->ki", J, wd) + Jdw
+    f_ref = np.einsum("k,kji,kj->i", mk, J, inertial)
+    f_abs = np.einsum("k,kji,kj->i", mk, absJ, np.einsum("kij,j->ki", absJ, np.abs(wd)) + np.abs(Jdw))
     if gravity is not None:
-        f_ref -= np.einsum("k,kji,j->i", mk, J, np.asarray(gravity))
-    f_ref[6:] += body.inertia.modal_stiffness @ x[7:]
-    err = np.abs(res - f_ref).max() / np.abs(f_ref).max()
-    assert err < 1e-9, f"M ẇ + h + K q − f_g differs from the particle kinetics by {err:.3g} (relative)"
+        g = np.asarray(gravity)
+        f_ref -= np.einsum("k,kji,j->i", mk, J, g)
+        f_abs += np.einsum("k,kji,j->i", mk, absJ, np.abs(g))
+    # res carries K q as well: take out the same product (6 terms, |K||q| ~ 4e5 N: its round-off ~1e-10 N)
+    K, q = body.inertia.modal_stiffness, x[7:]
+    inertial_res = res.copy()
+    inertial_res[6:] -= K @ q
+    Kq_abs = np.zeros(sys.n_w)
+    Kq_abs[6:] = np.abs(K) @ np.abs(q)
+    tol = _routes_bound(f_abs) + fd * np.einsum("k,kji->i", mk, absJ).max() + 2 * sum_bound(6, Kq_abs)
+    err = np.abs(inertial_res - f_ref)
+    assert np.all(err <= tol), \
+        f"M ẇ + h − f_g differs from the particle kinetics by {(err / tol).max():.3g} of its round-off bound"
 
 
 def test_energy_and_momentum_match_particles():
@@ -85,17 +123,25 @@ def test_energy_and_momentum_match_particles():
     J = _particle_jacobians(sys, x, lat.nodes, Phi)
     V = np.einsum("kij,j->ki", J, w)                           # particle velocities
     A = quaternion_to_matrix(x[3:7])
-    R = x[0:3] + (A @ (lat.nodes + (Phi @ x[7:]).reshape(-1, 3)).T).T
+    s_k = lat.nodes + (Phi @ x[7:]).reshape(-1, 3)
+    R = x[0:3] + (A @ s_k.T).T
     mk = lat.masses
     T = 0.5 * np.einsum("k,ki,ki->", mk, V, V)
     e = sys.energy(st)
-    assert abs(e["kinetic"] - T) < 1e-13 * T
-    assert abs(e["gravity"] + np.einsum("k,ki,i->", mk, R, g)) < 1e-12 * np.abs(mk @ R @ g).max()
-    assert abs(e["elastic"] - 0.5 * x[7:] @ body.inertia.modal_stiffness @ x[7:]) < 1e-15
+    absJ = np.abs(J)
+    V_abs = np.einsum("kij,j->ki", absJ, np.abs(w))            # the terms of each particle velocity
+    R_abs = np.abs(x[0:3]) + (np.abs(A) @ np.abs(s_k).T).T      # the terms of each particle position
+    assert abs(e["kinetic"] - T) <= _routes_bound(0.5 * np.einsum("k,ki,ki->", mk, V_abs, V_abs))
+    assert abs(e["gravity"] + np.einsum("k,ki,i->", mk, R, g)) <= _routes_bound(mk @ R_abs @ np.abs(g))
+    # ½ qᵀ K q both ways: 36-term sums of |q_i K_ij q_j| (~1e4 J: the round-off is ~1e-12 J)
+    K, q = body.inertia.modal_stiffness, x[7:]
+    assert abs(e["elastic"] - 0.5 * q @ K @ q) <= 2 * sum_bound(36, 0.5 * np.abs(q) @ np.abs(K) @ np.abs(q))
     P, L = sys.momentum(st)
-    assert np.abs(P - mk @ V).max() < 1e-13 * np.abs(mk @ V).max()
+    assert np.all(np.abs(P - mk @ V) <= _routes_bound(mk @ V_abs))
     L_ref = np.einsum("k,ki->i", mk, np.cross(R, V))
-    assert np.abs(L - L_ref).max() < 1e-12 * np.abs(L_ref).max()
+    # |(R × V)_i| ≤ |R||V| term by term (each component is two products of one R and one V component)
+    RV = np.linalg.norm(R_abs, axis=1) * np.linalg.norm(V_abs, axis=1)
+    assert np.abs(L - L_ref).max() <= _routes_bound(mk @ RV)
 
 
 def test_rigid_body_is_the_zero_mode_case():
@@ -113,4 +159,8 @@ def test_rigid_body_is_the_zero_mode_case():
     xr = xf[:7].copy()
     Mf = sf.mass_matrix(np.concatenate([xr, np.zeros(6)]))
     Mr = sr.mass_matrix(xr)
-    assert np.abs(Mf[:6, :6] - Mr).max() < 1e-14 * np.abs(Mr).max()
+    # At q = 0 both evaluate the same m, S₀, I₀ with the same A, but through matmuls of other shapes (the modal
+    # terms add exact zeros): the 3-term products A S̃ may round differently, by ≤ γ_3·|A||S̃| each.
+    S_abs = np.abs(skew(flex.inertia.first_moment))
+    A_abs = np.abs(quaternion_to_matrix(xr[3:7]))
+    assert np.abs(Mf[:6, :6] - Mr).max() <= 2 * sum_bound(3, (A_abs @ S_abs).max())

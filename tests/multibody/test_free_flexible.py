@@ -11,8 +11,16 @@ modes): these set the step sizes below.
 * Energy and angular momentum are first integrals of the exact motion. The
   trapezoidal rule keeps them to O(h²) without drift; over 10⁴ steps of
   2e-4 s (four modes, ω_max h = 0.32) they must stay within 1e-4 relative.
-  Linear momentum is conserved to O(h²) as well (the scheme enforces the
-  equations at t_{n+1}, not a discrete momentum balance): 1e-5.
+  The rule conserves the quadratic invariants of the linear vibration
+  exactly, so the energy error is that of the frame–vibration coupling: at
+  most (ω_max h)²/12 = 8.5e-3 of the energy the vibration exchanges (the
+  elastic energy's range, 2.8e-3 of E), 2.4e-5 of E (measured 6.4e-6, 2.6e-6
+  at h = 1e-4); 1e-4 allows 4×. Linear momentum is conserved to O(h²) as
+  well (the scheme enforces the equations at t_{n+1}, not a discrete
+  momentum balance): 1e-5. For the two momenta no such estimate is derived
+  here: their bounds (1e-4 and 1e-5) sit 6× and 2.5× above the measured
+  1.6e-5 and 4e-6, and a drift (a missing gyroscopic or Coriolis term)
+  would exceed them within the 2 s.
 * The error against scipy solve_ivp (DOP853, rtol 1e-11; the solution
   agrees with rtol 1e-13 to 1e-12) of the same equations written as an ODE
   (quaternion kinematics ṗ = ½ p ⊗ (0, ω), ẇ = −M⁻¹(h + K q) from the
@@ -20,7 +28,10 @@ modes): these set the step sizes below.
   falls as h² once ω_max h ≪ 1: two modes, h = 1e-4 … 2.5e-5 s
   (ω_max h = 0.095 … 0.024); the rate fitted from three steps must lie in
   [1.8, 2.3]. The Newton tolerance (1e-12) keeps its own error below the
-  smallest discretisation error.
+  smallest discretisation error. At h = 2.5e-5 the error is bounded by the
+  phase error of the fastest mode (151 Hz, ω h = 0.024) applied to all of
+  the modal amplitude: (ωh)²/12·ωT·|q|_max = 4.7e-5 × 19 × 9.4e-4 = 8.4e-7
+  (measured 3.9e-7): bound 1e-6.
 """
 from __future__ import annotations
 
@@ -110,7 +121,8 @@ def test_error_falls_at_second_order():
     for h in hs:
         every = int(round(0.005 / h))
         res = GeneralizedAlpha(tumbling_body(2), h, rho_inf=1.0, output_every=every, tol=1e-12).run(T)
-        assert np.allclose(res.t, t_out)
+        # the output grid: the times t₀ + n·h differ from linspace's by a few ulps, an output step off by h
+        assert np.allclose(res.t, t_out, rtol=0, atol=1e-6 * h)
         errs.append(_error(res.x, ref))
     p = np.polyfit(np.log(hs), np.log(errs), 1)[0]
     assert 1.8 < p < 2.3, f"observed order {p:.2f} (errors {errs})"

@@ -5,11 +5,16 @@ References (closed forms): under the constant torque τ₀ the disk turns
 I φ̈ = τ₀ − k(φ − angle) − c φ̇: for c = 0 an oscillation of ω = √(k/I) about
 angle + τ₀/k starting at φ = angle with φ̇ = τ₀t_L/I.
 Tolerances: the trapezoidal rule (ρ∞ = 1) is exact for constant
-acceleration, so t_L is located to the event's time_tolerance (1e-9 s; the
-Newton tolerance adds ~1e-10); after it the phase error is (ωh)²/12 per
-radian = 8.3e-6 at ωh = 0.01, over the 13 rad to t = 2 s ≈ 1.1e-4 rad of
-phase, 3e-5 rad of angle at the 0.28 rad amplitude: bound 1e-4 rad, and
-the period to 1e-4 relative.
+acceleration, so t_L is located to the event's time_tolerance (1e-9 s), plus
+the Newton tolerance's angle (tol·1 rad = 1e-10 rad) over the rate φ̇ at the
+latch; before it the angle is exact up to round-off (the problem is linear
+and the extrapolated ẇ exact: one correction of round-off size per step),
+accumulated over the N steps as N·2ε·(φ_max + hN φ̇_max), times SAFETY.
+After it the phase error is (ωh)²/12 per radian = 8.3e-6 at ωh = 0.01,
+over the 13 rad to t = 2 s ≈ 1.1e-4 rad of phase, 3e-5 rad of angle at the
+0.28 rad amplitude: bound 1e-4 rad, and the period to 1e-4 relative (the
+linear interpolation of a crossing, where the curvature vanishes, adds
+O((ωh)³)).
 """
 from __future__ import annotations
 
@@ -20,6 +25,8 @@ import pytest
 
 from meshes.errors import InputError
 from multibody import ConstantTorque, GeneralizedAlpha, Latch, RevoluteJoint, System, rigid_body
+from tests.multibody.bounds import NEWTON_TOL
+from tests.tolerances import EPS, SAFETY
 
 
 def _disk(torque):
@@ -30,6 +37,12 @@ def _disk(torque):
     return sys, hinge, drive
 
 
+def _event_time_bound(latch, rate):
+    """The locator's time_tolerance plus the Newton tolerance's angle (1 rad scale) over the rate φ̇ there."""
+    return latch.event.time_tolerance + NEWTON_TOL / abs(rate)
+
+
+@pytest.mark.roundoff
 def test_latch_engages_at_the_closed_form_time_and_locks_with_its_spring():
     I, tau0, angle, k = 0.5, 2.0, 1.0, 50.0
     sys, hinge, _ = _disk(tau0)
@@ -39,11 +52,13 @@ def test_latch_engages_at_the_closed_form_time_and_locks_with_its_spring():
     res = GeneralizedAlpha(sys, h, rho_inf=1.0, outputs={"phi": lambda st: st.joint_angle(hinge),
                                                         "tau": lambda st: latch.torque(st.t, st)}).run(2.0)
     t_L = math.sqrt(2 * I * angle / tau0)
-    assert latch.engaged and abs(latch.time - t_L) < 2e-9, (latch.time, t_L)
+    assert latch.engaged and abs(latch.time - t_L) <= _event_time_bound(latch, tau0 * t_L / I), (latch.time, t_L)
     assert [e[1] for e in res.events] == ["latch lock"]                  # once: it does not fire again
     t, phi = res.t, res.outputs["phi"]
     before = t < latch.time
-    assert np.abs(phi[before] - tau0 * t[before] ** 2 / (2 * I)).max() < 1e-9
+    N = int(before.sum())
+    roundoff = SAFETY * N * 2 * EPS * (angle + h * N * tau0 * t_L / I)   # 1.2e-11 rad (module docstring)
+    assert np.abs(phi[before] - tau0 * t[before] ** 2 / (2 * I)).max() <= roundoff
     assert np.all(res.outputs["tau"][before] == 0.0)
     w = math.sqrt(k / I)
     s = t[~before] - latch.time
@@ -69,8 +84,10 @@ def test_latch_with_capture_and_damping_in_the_negative_direction():
     sys, hinge, _ = _disk(tau0)
     latch = Latch("lock", hinge, angle, k, damping=c, capture=cap).attach(sys)
     res = GeneralizedAlpha(sys, 1e-3, rho_inf=0.9, outputs={"phi": lambda st: st.joint_angle(hinge)}).run(3.0)
-    assert abs(latch.time - math.sqrt(2 * I * (abs(angle) - cap) / abs(tau0))) < 2e-9
-    # ζ = c / (2√(kI)) = 0.4, ω = 20 rad/s: after 2.4 s the transient is ~e^{−19}
+    t_c = math.sqrt(2 * I * (abs(angle) - cap) / abs(tau0))
+    assert abs(latch.time - t_c) <= _event_time_bound(latch, tau0 * t_c / I)
+    # ζ = c / (2√(kI)) = 0.4, ω = 20 rad/s: after 2.4 s the transient is ~e^{−19} of the latching swing
+    # (φ̇/ω ≈ 0.12 rad and the 0.06 rad offset: ~6e-10 rad), the equilibrium itself to the Newton tolerance
     assert abs(res.outputs["phi"][-1] - (angle + tau0 / k)) < 1e-7
 
 

@@ -1,13 +1,17 @@
 """The second_order effect: model C's elastic terms K2(q, q) + K3(q, q, q) in the integrator.
 
-Reference: the elastica (notes/references.md; tests/reference/test_nonlinear_static.py uses the same
-table): a slender cantilever under a dead tip load with α = P L² / EI = 1 has w/L = 0.30172 and
-u/L = 0.05643. The bar (1 m, 10 × 10 mm, ν = 0, Q2 hexahedra of 0.05 m) is reduced by `nomo reduce`
-in the clamped frame with 4 eigenmodes, the tip's static modes and the modal derivatives of the
-4 eigenmodes, and the reduced SVK tensors of all 17 modes; the integrator runs it quasi-statically
-(the load ramped over 5 s, ρ∞ = 0 and Δt = 0.5 s: every vibration is annihilated in a step).
-Measured: model C w/L −0.42 %, u/L −0.84 %; the linear model (the same modes without the effect)
-w/L +10.4 %, u/L = 0. The tolerance is the nodal nonlinear reference's own, 2 %.
+Reference: the elastica, the inextensible cantilever under a dead tip load P: EI θ'' = −P cos θ,
+θ(0) = 0, θ'(L) = 0, tip deflection w = ∫ sin θ ds, shortening u = L − ∫ cos θ ds (tests/reference/
+test_nonlinear_static.py uses the same table). For α = P L² / EI = 1: w/L = 0.30172, u/L = 0.05643
+(tip rotation 0.46135 rad; scipy's solve_bvp of these equations gives the same five digits). The bar
+(1 m, 10 × 10 mm, ν = 0, Q2 hexahedra of 0.05 m) is reduced by `nomo reduce` in the clamped frame with
+4 eigenmodes, the tip's static modes and the modal derivatives of the 4 eigenmodes, and the reduced SVK
+tensors of all 17 modes; the integrator runs it quasi-statically (the load ramped over 5 s, ρ∞ = 0 and
+Δt = 0.5 s: ωh ≥ 26 for every mode, where the scheme's spectral radius is ≤ 0.12, so each step divides
+what is left of a vibration by 8 or more). Measured: model C w/L −0.42 %, u/L −0.84 %; the linear model
+(the same modes without the effect) w/L +10.4 %, u/L = 0. The tolerance is the nodal nonlinear
+reference's own, 2 % (the FE discretisation and, here, the modal truncation of the quadratic manifold);
+it is a modelling tolerance, 2.4 to 5 times the measured errors and a fifth of the linear model's.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ import pytest
 import multibody.dynamics
 from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, flexible_body
 from tests.conftest import run_nomo
+from tests.tolerances import cond, solve_bound
 
 E, H, L = 210e9, 0.01, 1.0
 EI = E * H ** 4 / 12
@@ -70,10 +75,15 @@ def _tip(bar, second_order, alpha=1.0):
     out = {"u": lambda st: st.marker(tip).position - body.markers["tip"].point}
     res = GeneralizedAlpha(s, 0.5, rho_inf=0.0, tol=1e-9, outputs=out, monitor=None).run(8.0)
     u = res.outputs["u"]
-    assert np.abs(u[-1] - u[-2]).max() < 1e-7 * L           # settled: static equilibrium
+    # settled: static equilibrium. At the ramp's end the response lags by its rate over ω, (0.33 m / 5 s) /
+    # 52 rad/s = 1.3e-3 m for the slowest mode (8.35 Hz); the five steps to t = 7.5 s multiply that by
+    # ρ(ωh = 26)⁵ = 0.12⁵, which leaves ~4e-8 m for the last output step; the Newton tolerance (1e-9 of the
+    # 1 m size) adds less
+    assert np.abs(u[-1] - u[-2]).max() < 1e-7 * L
     return u[-1][1] / L, -u[-1][2] / L, res
 
 
+@pytest.mark.roundoff
 def test_model_c_matches_the_elastica_and_the_linear_model_does_not(bar, monkeypatch):
     calls = {"n": 0}
     real = multibody.dynamics.second_order_force
@@ -89,7 +99,11 @@ def test_model_c_matches_the_elastica_and_the_linear_model_does_not(bar, monkeyp
     assert calls["n"] > 0
     w_ref, u_ref = ELASTICA_ALPHA1
     assert w == pytest.approx(w_ref, rel=0.02) and u == pytest.approx(u_ref, rel=0.02), (w, u)
-    assert w_lin / w_ref - 1.0 > 0.08 and abs(u_lin) < 1e-9   # linear: 10 % too stiff-less, no shortening
+    # linear: 10 % too stiff-less, and no shortening: the tip's axial motion under the lateral load is zero by
+    # the bar's symmetry, up to the round-off of the reduced matrices' solve, κ(K)·(backward error)·|w|
+    # (κ(K) = 1.2e9 with the modal derivatives: 9e-5 m), against model C's 0.056 m
+    K = flexible_body(bar, "bar").inertia.modal_stiffness
+    assert w_lin / w_ref - 1.0 > 0.08 and abs(u_lin) < solve_bound(cond(K), w_lin)
     assert res.counters.rejected_steps < res.counters.steps
 
 

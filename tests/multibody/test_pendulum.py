@@ -13,8 +13,11 @@ References:
   pendulum's Lagrange equations.
 
 Tolerances: the trapezoidal rule (ρ∞ = 1) has the period error (ωh)²/12
-(1.2e-6 at h = 1e-3 for ω = 3.8 rad/s) and a global error O(h²); the rate is
-fitted from three step sizes.
+(1.2e-6 at h = 1e-3 for ω = √(3g/2ℓ) = 3.8 rad/s) and a global error O(h²):
+the phase error over Ωt radians times the amplitude, (Ωh)²/12·Ωt·φ_max with
+Ω the largest angular rate (each test gives its numbers); the rate is fitted
+from three step sizes. The joints close to the Newton tolerance
+(tests/multibody/bounds.py: tol·Σ_j |G_ij| s_j ~ 1e-10 m for these 1 m rods).
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ from scipy.integrate import solve_ivp
 
 from multibody import GeneralizedAlpha, RevoluteJoint, System, rigid_body, rotation_about
 from multibody.rotations import quaternion_to_matrix
+from tests.multibody.bounds import newton_constraint_bound
 
 G = 9.81
 
@@ -68,7 +72,8 @@ def test_small_amplitude_period():
     T0 = 2 * np.pi * np.sqrt(2 * ell / (3 * G))
     T_ref = T0 * (1 + phi0 ** 2 / 16 + 11 * phi0 ** 4 / 3072)
     rel = abs(T_num - T_ref) / T_ref
-    # (ωh)²/12 = 1.2e-6; 1e-5 leaves room for the crossing interpolation
+    # (ωh)²/12 = 1.2e-6; the linear interpolation of a crossing (where φ'' = 0) errs by O((ωh)³) of a step,
+    # ~1e-10 s, and the next amplitude term, O(φ₀⁶), by 1e-12: 1e-5 allows 8× the phase error
     assert rel < 1e-5, f"period {T_num:.9f} s vs {T_ref:.9f} s (relative error {rel:.2e})"
     assert len(tc) >= 3
 
@@ -85,15 +90,19 @@ def test_large_amplitude_against_solve_ivp_and_rate():
     hs = np.array([4e-3, 2e-3, 1e-3])
     errs, energies = [], []
     for h in hs:
-        res = GeneralizedAlpha(pendulum(phi0, ell), h, rho_inf=1.0, record_energy=True).run(2.0)
+        sys = pendulum(phi0, ell)
+        res = GeneralizedAlpha(sys, h, rho_inf=1.0, record_energy=True).run(2.0)
         ref = _ivp_single(phi0, ell, res.t)
         errs.append(np.abs(angles(res, "rod") - ref).max())
         e = res.energy["total"]
         energies.append(np.abs(e - e[0]).max() / abs(e[0]))
-        assert res.max_constraint < 1e-9
+        assert res.max_constraint <= newton_constraint_bound(sys, res.x)
     p = fit_rate(hs, errs)
     assert 1.8 < p < 2.3, f"observed order {p:.2f} (errors {errs})"
+    # Ω = φ̇_max = 3.7 rad/s: (Ωh)²/12 = 1.1e-6 per radian over Ωt = 7.4 rad of the 1 rad swing: 8e-6 rad at
+    # h = 1e-3 (measured 6e-6); 1e-4 allows 12×
     assert errs[-1] < 1e-4, f"max angle error {errs[-1]:.3g} rad at h = 1e-3"
+    # energy: O((Ωh)²) without drift, (Ωh)²/12 = 1.8e-5 at h = 4e-3; 1e-4 allows 5×
     assert max(energies) < 1e-4, f"energy drift {energies}"
 
 
@@ -130,12 +139,15 @@ def test_double_pendulum_against_solve_ivp():
     hs = np.array([4e-3, 2e-3, 1e-3])
     errs = []
     for h in hs:
-        res = GeneralizedAlpha(double_pendulum(phi1, phi2), h, rho_inf=1.0).run(2.0)
+        sys = double_pendulum(phi1, phi2)
+        res = GeneralizedAlpha(sys, h, rho_inf=1.0).run(2.0)
         ref1, ref2 = _ivp_double([phi1, phi2, 0.0, 0.0], res.t)
         errs.append(max(np.abs(angles(res, "r1") - ref1).max(), np.abs(angles(res, "r2") - ref2).max()))
-        assert res.max_constraint < 1e-9, f"max |g| = {res.max_constraint:.3g}"
+        assert res.max_constraint <= newton_constraint_bound(sys, res.x), f"max |g| = {res.max_constraint:.3g}"
     p = fit_rate(hs, errs)
     assert 1.8 < p < 2.3, f"observed order {p:.2f} (errors {errs})"
+    # Ω = 8.6 rad/s (the second rod): (Ωh)²/12 = 6.2e-6 per radian over Ωt = 17 rad of ~0.7 rad swings:
+    # 7e-5 rad at h = 1e-3 (measured 2e-5); 2e-4 allows 3×
     assert errs[-1] < 2e-4, f"max angle error {errs[-1]:.3g} rad at h = 1e-3"
 
 

@@ -3,8 +3,17 @@
 Independent references: closed forms (harmonic oscillators, a free fall, a
 compound pendulum), scipy solve_ivp (the pendulum's event time, the linear
 modal model with K + K_geo), and counts of function calls for the effects.
-Step sizes and tolerances: the trapezoidal rule's phase error (ωh)²/12 per
-radian bounds the oscillator errors (2e-5 at ωh = 0.01 over 20 rad).
+
+Tolerances:
+* time-step errors: the trapezoidal rule's (ρ∞ = 1) phase error (ωh)²/12
+  per radian bounds the oscillator errors (2e-5 at ωh = 0.01 over 20 rad of
+  a 0.1 m amplitude); each test says which ω, h and amplitude;
+* quantities the discrete equations hold exactly (a closed joint, a welded
+  angle): the Newton tolerance (tol = 1e-10 of each DOF's scale s_j), so a
+  constraint row is within tol·Σ_j |G_ij| s_j of zero and a velocity within
+  γ/(βh)·tol·s_j of its discrete value (tests/multibody/bounds.py);
+* round-off (tests/tolerances.py) where the run is exact in exact
+  arithmetic.
 """
 from __future__ import annotations
 
@@ -13,6 +22,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import multibody.dynamics
@@ -23,7 +33,9 @@ from multibody import (Event, FixedJoint, GeneralizedAlpha, GeometricStiffening,
                        ValidityWarning, flexible_body, rigid_body, rotation_about)
 from multibody.benchmarks import lattice_panel_data, panel_chain
 from tests.multibody.bodies import cantilever_data
+from tests.multibody.bounds import newton_constraint_bound, newton_velocity_bound
 from tests.multibody.test_pendulum import angles, orientation, pendulum, rod
+from tests.tolerances import EPS, SAFETY, cond, solve_bound
 
 G = 9.81
 
@@ -31,19 +43,30 @@ G = 9.81
 # ------------------------------------------------------------------ counters and drift
 def test_counters_and_constraint_drift_of_a_panel_chain():
     """Two hinged flexible panels under gravity for 1 s: counters consistent, position drift at the Newton
-    tolerance, velocity-level drift O(h²) (index 3 enforces g only) and bounded: halving h quarters it."""
+    tolerance, velocity-level drift O(h²) (index 3 enforces g only) and bounded: halving h quarters it.
+
+    The velocity-level residual G w of a second-order scheme that holds g = 0 at every step is ~C h² times
+    the third time derivative of the hinge gap's motion, ~ω²·(ωL) with ω ≈ 2.3 rad/s the panels' largest
+    angular rate and L = 2.5 m: h²·30 m/s³ = 3e-5 m/s at h = 1e-3 s (measured 9e-6); 1e-3 m/s leaves a factor
+    30 for the O(1) constant C, and an open hinge would drift by ~ωL ~ 1 m/s."""
     data = lattice_panel_data(6)
     out = {}
     for h in (2e-3, 1e-3):
-        res = GeneralizedAlpha(panel_chain(2, data, 6), h, rho_inf=0.9, output_every=5).run(1.0)
+        sys = panel_chain(2, data, 6)
+        res = GeneralizedAlpha(sys, h, rho_inf=0.9, output_every=5).run(1.0)
         c = res.counters
         assert c.steps == round(1.0 / h)
         assert c.newton_iterations >= c.steps and c.residual_evaluations == c.newton_iterations
         assert 1 <= c.factorizations == c.jacobian_evaluations < c.steps
         assert c.rejected_steps == 0
-        L = 2.0
-        assert res.max_constraint < 1e-9 * L, f"max |g| = {res.max_constraint:.3g} m"
-        assert res.newton_constraint < 1e-7, f"max |g| at the Newton iterates = {res.newton_constraint:.3g} m"
+        # |g| of the accepted states: within the Newton tolerance's reach (3e-9 m here: the modal columns' scale
+        # 2.5 m·√(m/M_qq) dominates the row sums)
+        g_tol = newton_constraint_bound(sys, res.x)
+        assert res.max_constraint <= g_tol, f"max |g| = {res.max_constraint:.3g} m (bound {g_tol:.3g})"
+        # at the last iterate before the final correction δ: the factorised rows give g = c_x G_old δ, and
+        # the exit test bounds c_x|δ_j|/s_j by tol: the same bound (G_old's rows are those of an earlier
+        # configuration of the same lengths)
+        assert res.newton_constraint <= g_tol, f"max |g| at the Newton iterates = {res.newton_constraint:.3g} m"
         out[h] = res.max_velocity_constraint
         assert res.ms_per_step > 0
     rate = math.log(out[2e-3] / out[1e-3]) / math.log(2.0)
@@ -111,9 +134,17 @@ def test_effects_switched_off_are_never_evaluated(counters):
         GeometricStiffening.matrix = original
 
 
+@pytest.mark.roundoff
 def test_geometric_stiffening_matches_the_prestressed_modal_model():
     """Axial tip compression P = 0.6 P_cr plus a lateral tip force: the modal response follows
-    M q̈ + D q̇ + (K + K_geo(L)) q = Uᵀ F with K_geo(L) = −P K̂(tip.Fx) + F_y K̂(tip.Fy) + F_z K̂(tip.Fz)."""
+    M q̈ + D q̇ + (K + K_geo(L)) q = Uᵀ F with K_geo(L) = −P K̂(tip.Fx) + F_y K̂(tip.Fy) + F_z K̂(tip.Fz).
+
+    Time-step error: the lateral tip response is that of the second prestressed mode (50.8 Hz, ω = 319
+    rad/s, ζ = α/2ω + βω/2 = 0.019; the 303 Hz mode carries 1.5 % of it and is damped within 6 ms), a step
+    response static·(1 − e^{−ζωt} cos ωt) whose peak is ~2× the static deflection. At h = 2e-4 s the rule
+    delays its phase by (ωh)²/12 = 3.4e-4 per radian; over ωt = 32 rad with the oscillation decaying as
+    e^{−ζωt} the error reaches (ωh)²/12·ωt·e^{−ζωt}·½ = 2.9e-3 of the peak at t = 0.1 s (halving h quarters
+    it). The bound 5e-3 allows 1.7× that; without K_geo the history differs by > 20 % of the peak."""
     data = cantilever_data(6, rayleigh=(2.0, 1e-4), geometric_stiffness=True)
     K = np.asarray(data["/reduced/stiffness"])
     Kx = np.asarray(data["/geometric_stiffness/tip.Fx"])
@@ -130,9 +161,16 @@ def test_geometric_stiffening_matches_the_prestressed_modal_model():
     with pytest.warns(ValidityWarning, match="buckling"):
         res = GeneralizedAlpha(sys, 2e-4, rho_inf=1.0, monitor=mon,
                                outputs={"tip": lambda st: st.marker(tip).position - x0}).run(0.1)
-    assert any(f[2] == "buckling" and abs(f[3] - 0.6) < 0.05 for f in mon.findings), mon.findings
     M, D = np.asarray(data["/reduced/mass"]), np.asarray(data["/reduced/damping"])
     Kg = sum(F[i] * np.asarray(data[f"/geometric_stiffness/tip.F{'xyz'[i]}"]) for i in range(3))
+    # The monitor's load factor is that of the applied tip load (the frame is clamped: no inertia loads), the
+    # largest eigenvalue of −K_geo(F) x = f K x; the lateral part of F shifts it from 0.6 only at second order
+    # ((F_y/P)² ~ 1e-7). Both sides solve the same pencil: QZ eigenvalues to κ(K)·(backward error) relative
+    # (K symmetric positive definite, κ(K) = 230; SAFETY for the load read back from the state).
+    f_ref = float(np.max(scipy.linalg.eigvals(-Kg, K).real))
+    assert abs(f_ref - 0.6) < 1e-3
+    factors = [f[3] for f in mon.findings if f[2] == "buckling"]
+    assert factors and all(abs(f / f_ref - 1) <= solve_bound(cond(K), safety=SAFETY) for f in factors), factors
     U = np.asarray(data["/interfaces/tip/motion"])[0:3]
     m = K.shape[0]
     A = np.linalg.inv(M)
@@ -164,15 +202,19 @@ def _slider(k, c):
 @pytest.mark.parametrize("c", [0.0, 2.0])
 def test_spring_damper_on_a_prismatic_joint(c):
     k, m, x0 = 100.0, 1.0, 0.1
-    res = GeneralizedAlpha(_slider(k, c), 1e-3, rho_inf=1.0).run(2.0)
+    sys = _slider(k, c)
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0).run(2.0)
     x = res.body("block")["r"][:, 0] - 1.0
     w = math.sqrt(k / m)
     z = c / (2 * m * w)
     wd = w * math.sqrt(1 - z * z)
     t = res.t
     ref = x0 * np.exp(-z * w * t) * (np.cos(wd * t) + z / math.sqrt(1 - z * z) * np.sin(wd * t))
+    # ω = 10 rad/s, h = 1e-3: (ωh)²/12 = 8.3e-6 per radian over 20 rad, 1.7e-4 rad of phase of the 0.1 m
+    # amplitude: 1.7e-5 m (the damped case: less); 5e-5 m allows 3×
     assert np.abs(x - ref).max() < 5e-5, f"max error {np.abs(x - ref).max():.2e} m"
-    assert np.abs(res.body("block")["r"][:, 1:]).max() < 1e-12           # the rail holds y and z
+    # the rail holds y and z: the prismatic rows to the Newton tolerance (tests/multibody/bounds.py)
+    assert np.abs(res.body("block")["r"][:, 1:]).max() <= newton_constraint_bound(sys, res.x)
     assert res.counters.factorizations <= 3                               # the spring's Jacobian is used
 
 
@@ -191,15 +233,29 @@ def test_rotational_spring_at_a_revolute_joint():
     sys, hinge, _ = _disk(k=8.0, phi0=0.2)
     res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0, outputs={"phi": lambda st: st.joint_angle(hinge)}).run(3.0)
     ref = 0.2 * np.cos(4.0 * res.t)                                     # ω = √(k / I) = 4 rad/s
+    # (ωh)²/12 = 1.3e-6 per radian over ωt = 12 rad: 1.6e-5 rad of phase of the 0.2 rad amplitude, 3.2e-6 rad;
+    # 2e-5 allows 6×
     assert np.abs(res.outputs["phi"] - ref).max() < 2e-5
 
 
+@pytest.mark.roundoff
 def test_constant_torque_angle_is_continuous_past_pi():
+    """φ = τt²/2I: the trapezoidal rule is exact for a constant acceleration, and the problem is linear (a spin
+    about a principal axis that the hinge fixes: no gyroscopic term, the rotation's tangent operator is I), so
+    the extrapolated ẇ is the solution and each step takes a single Newton correction of round-off size. What
+    is left is round-off: each step rounds φ_{n+1} = φ_n + h(φ̇ ...) and φ̇_{n+1} to ~2ε of their sizes (φ ≤ 8
+    rad, φ̇ ≤ 8 rad/s), and a rate error feeds the angle of every later step: N·2ε·(φ_max + hN φ̇_max) over
+    the N = 2000 steps, SAFETY for the solves and arctan2: 2e-10 rad, where a wrong torque or inertia is off
+    by radians."""
     sys, hinge, _ = _disk(torque=2.0)
-    res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0, outputs={"phi": lambda st: st.joint_angle(hinge)}).run(2.0)
+    h, N = 1e-3, 2000
+    res = GeneralizedAlpha(sys, h, rho_inf=1.0, outputs={"phi": lambda st: st.joint_angle(hinge)}).run(2.0)
     ref = 2.0 * res.t ** 2 / (2 * 0.5)                                  # φ = τ t² / 2I, 8 rad at t = 2 s
     assert res.outputs["phi"][-1] > 2 * np.pi
-    assert np.abs(res.outputs["phi"] - ref).max() < 1e-9 * ref.max()
+    assert res.counters.newton_iterations == res.counters.steps == N
+    rate_max = 2.0 * res.t[-1] / 0.5
+    tol = SAFETY * N * 2 * EPS * (ref.max() + h * N * rate_max)
+    assert np.abs(res.outputs["phi"] - ref).max() <= tol
 
 
 def test_spherical_pendulum_conserves_energy_and_vertical_momentum():
@@ -211,13 +267,22 @@ def test_spherical_pendulum_conserves_energy_and_vertical_momentum():
                            outputs={"Lz": lambda st: st.system.momentum(st)[1][2]}).run(3.0)
     E = res.energy["total"]
     Lz = res.outputs["Lz"]
-    assert np.abs(E - E[0]).max() < 1e-4 * np.abs(res.energy["kinetic"]).max()
-    assert np.abs(Lz - Lz[0]).max() < 1e-4 * abs(Lz[0])
+    # Energy and the vertical angular momentum are first integrals; the trapezoidal rule keeps them to
+    # O(h²) without drift, relative ~(Ωh)²/12 with Ω the largest angular rate (3 rad/s: 7.5e-7 at h = 1e-3);
+    # SAFETY for the O(1) constant of that estimate
+    Om = np.abs(res.body("rod")["omega"]).max()
+    tol = SAFETY * (Om * 1e-3) ** 2 / 12
+    assert np.abs(E - E[0]).max() < tol * np.abs(res.energy["kinetic"]).max()
+    assert np.abs(Lz - Lz[0]).max() < tol * abs(Lz[0])
     assert np.ptp(angles(res, "rod")) > 0.1                            # it really swings
 
 
 def test_fixed_joint_makes_one_rigid_body():
-    """Two rods welded end to end (fixed joint) swing as one compound pendulum: φ'' = −(m g d / I_O) sin φ."""
+    """Two rods welded end to end (fixed joint) swing as one compound pendulum: φ'' = −(m g d / I_O) sin φ.
+
+    ω = √(m g d/I_O) = 3.9 rad/s, h = 1e-3: (ωh)²/12 = 1.3e-6 per radian over ωt = 7.8 rad, 1e-5 rad of phase
+    of the 0.9 rad amplitude: 9e-6 rad (the large amplitude slows the swing, which lowers it); 5e-5 allows 5×.
+    The welded angle is held to the Newton tolerance (2e-10 rad here)."""
     r1, r2 = rod("r1", 1.0, 0.6), rod("r2", 0.5, 0.4)
     sys = System([r1, r2], gravity=(0, 0, -G))
     sys.add_joint(RevoluteJoint("pivot", sys.ground.marker("o"), r1.marker("a"), axis=(0, 1, 0)))
@@ -231,7 +296,8 @@ def test_fixed_joint_makes_one_rigid_body():
     sol = solve_ivp(lambda t, y: [y[1], -m * G * d / I_O * math.sin(y[0])], (0, 2.0), [phi0, 0.0],
                     method="DOP853", rtol=1e-10, atol=1e-12, t_eval=res.t)
     assert np.abs(angles(res, "r1") - sol.y[0]).max() < 5e-5
-    assert np.abs(angles(res, "r2") - angles(res, "r1")).max() < 1e-9
+    # the fixed joint's rotation rows are the relative angle (to first order): Newton's bound on them
+    assert np.abs(angles(res, "r2") - angles(res, "r1")).max() <= newton_constraint_bound(sys, res.x)
 
 
 # ------------------------------------------------------------------ events
@@ -244,14 +310,22 @@ def test_event_located_in_a_free_fall():
     res = integ.run(2.0)
     t_hit = math.sqrt(2.0 / G)                     # the trapezoidal rule is exact for constant acceleration
     assert len(res.events) == 1 and res.events[0][1] == "floor"
-    assert abs(res.events[0][0] - t_hit) < 1e-8, res.events
-    assert abs(res.t[-1] - res.events[0][0]) < 1e-12 and "stopped by event" in res.message
+    # so the error is the locator's: Illinois iterations until τ is known to the event's time_tolerance
+    assert abs(res.events[0][0] - t_hit) <= sys.events[0].time_tolerance, res.events
+    # the run stops at the accepted event step: the same float
+    assert res.t[-1] == res.events[0][0] and "stopped by event" in res.message
     assert res.counters.event_trials > 0
 
 
 def test_latch_event_locks_a_pendulum():
     """A pendulum released at 1 rad latches at the bottom (φ = 0): the event time equals solve_ivp's event,
-    the hinge is replaced by a lock, the impact projection stops the rod and it stays at rest."""
+    the hinge is replaced by a lock, the impact projection stops the rod and it stays at rest.
+
+    Event time: the trapezoidal rule delays the swing's phase by (ωh)²/12 per radian (ω = √(3g/2ℓ) = 3.8
+    rad/s; the large amplitude only slows it), so it reaches φ = 0 late by (ωh)²/12·t_event = 5e-7 s at h =
+    1e-3; SAFETY for the estimate, plus the locator's time_tolerance. After the lock: the angle is the event's
+    (φ̇·time_tolerance from zero) held by the fixed joint to the Newton tolerance, and the velocities are the
+    Newton tolerance's (γ/(βh)·tol·1 rad, tests/multibody/bounds.py), where an unlocked rod swings at 3.7 rad/s."""
     sys = pendulum(1.0)
     r = sys.bodies[0]
     hinge = sys.joints[0]
@@ -268,10 +342,14 @@ def test_latch_event_locks_a_pendulum():
     ev = solve_ivp(lambda t, y: [y[1], -k * math.sin(y[0])], (0, 2), [1.0, 0.0], method="DOP853", rtol=1e-11,
                    atol=1e-13, events=lambda t, y: y[0]).t_events[0][0]
     assert len(res.events) == 1
-    assert abs(res.events[0][0] - ev) < 2e-5, (res.events, ev)           # O(h²) of the trajectory
+    h, t_tol = 1e-3, sys.events[0].time_tolerance
+    omega = math.sqrt(k)
+    assert abs(res.events[0][0] - ev) < SAFETY * (omega * h) ** 2 / 12 * ev + t_tol, (res.events, ev)
     after = res.t > res.events[0][0] + 1e-3
-    assert np.abs(res.body("rod")["omega"][after]).max() < 1e-8
-    assert np.abs(angles(res, "rod")[after]).max() < 1e-4
+    assert np.abs(res.body("rod")["omega"][after]).max() <= newton_velocity_bound(h, 1.0)
+    rate = math.sqrt(2 * k * (1 - math.cos(1.0)))                      # φ̇ at the bottom (energy)
+    g_tol = newton_constraint_bound(sys, res.x[after])
+    assert np.abs(angles(res, "rod")[after]).max() <= rate * t_tol + g_tol
     assert len(res.lam[-1]) == 6 and len(res.lam[0]) == 5
 
 
@@ -338,6 +416,7 @@ def test_input_errors_name_the_input_and_the_fix():
         GeneralizedAlpha(s2, 1e-3).run(0.01)
 
 
+@pytest.mark.roundoff
 def test_step_by_step_equals_run():
     """initialize() + step() walks the same grid as run() (a solve_ivp-like stepping interface)."""
     res = GeneralizedAlpha(pendulum(0.5), 2e-3, rho_inf=0.8).run(0.2)
@@ -345,5 +424,7 @@ def test_step_by_step_equals_run():
     integ.initialize(0.0)
     while integ.t < 0.2 - 1e-12:
         assert integ.step()
-    assert abs(integ.t - 0.2) < 1e-12 and integ.counters.steps == 100
-    assert np.abs(integ.x - res.x[-1]).max() < 1e-15
+    # t_target = t₀ + n·dt is rounded once and t + (t_target − t) once more: a few ulps from the literal 0.2
+    assert abs(integ.t - 0.2) <= 4 * EPS * 0.2 and integ.counters.steps == 100
+    # the same calls in the same order (run() steps with step()): bitwise equal
+    assert np.array_equal(integ.x, res.x[-1])

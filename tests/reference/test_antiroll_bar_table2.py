@@ -61,7 +61,9 @@ def test_nonlinear_departs_with_the_load(table):
         return np.max(np.abs(table[case, "linear_static"][main] / ref[main] - 1))
 
     e1, e2 = worst(1), worst(2)
-    # Geometric nonlinearity is first order in the load: the error ratio ~ 100/30.
+    # Geometric nonlinearity is first order in the load: e ∝ F (1 + O(e)), so e2/e1 = (100/30)(1 + O(e2))
+    # = 3.3 up to ~15 % (e2 ≈ 0.14): above 2. A "departure" that did not grow with the load (a constant
+    # offset between the models) gives 1.
     assert e2 > 2.0 * e1, (e1, e2)
 
 
@@ -73,7 +75,14 @@ def test_small_load_agreement(tmp_path):
                   "--set", "analysis.atol=1e-7")
     b, _ = p20(1, "prestressed", tmp_path)
     main = np.abs(a[:3]) > 0.1 * np.abs(a[:3]).max()
-    assert np.allclose(nl[:3][main] / (1e-3 * a[:3][main]), 1.0, atol=1e-3), nl[:3] / (1e-3 * a[:3])
-    # Model B at full load 1 already stays within a few % of A (stress stiffening is second order).
-    assert np.allclose(b[:3][main] / a[:3][main], 1.0, atol=0.05)
+    # Theory (module docstring): the O(ε) departure is 1e-3 × (< 10 %) = 1e-4; Newton's 1e-7 N residual is
+    # 3e-6 of the 0.03 N load. Round-off is NOT bounded below 1e-3 a priori: K + γCCᵀ of this mesh has
+    # κ = 4.9e11 (computed once; the interface supports' γCCᵀ sets λ_max), so ε·κ = 1e-4 per solve and
+    # tolerances.BACKWARD·κ = 0.1. The linear and the nonlinear run solve with nearly the same matrix, so
+    # their errors largely cancel in the ratio, but that is no bound. rtol = 0: only atol counts.
+    assert np.allclose(nl[:3][main] / (1e-3 * a[:3][main]), 1.0, rtol=0, atol=1e-3), nl[:3] / (1e-3 * a[:3])
+    # Model B at full load 1 stays within a few % of A: stress stiffening changes the response by O(σ₀/E ×
+    # (L/d)²), first order in the load; not derived for this geometry in closed form — 5 % is the paper's
+    # Table 2 order for load case 1 (3.8 % on uy with this mesh).
+    assert np.allclose(b[:3][main] / a[:3][main], 1.0, rtol=0, atol=0.05)
     assert max(out["newton_iterations"]) < 10

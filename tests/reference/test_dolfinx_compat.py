@@ -15,6 +15,7 @@ from petsc4py import PETSc
 import dolfinx
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import from_gmsh_model
+from tests.tolerances import gamma
 
 LX, LY, LZ = 0.3, 0.2, 0.1
 
@@ -50,6 +51,7 @@ def test_mesh_and_tags(box):
     assert len(box.facet_tags.find(box.surfaces["x0"])) > 0
 
 
+@pytest.mark.roundoff
 def test_spaces_and_mass_matrix(box):
     """1ᵀ M 1 over each direction = rho * volume (consistent mass, exact for straight cells)."""
     V = dfx.vector_space(box.mesh, 2)
@@ -67,7 +69,16 @@ def test_spaces_and_mass_matrix(box):
     ones.setArray(arr)
     y = M.createVecLeft()
     M.mult(ones, y)
-    assert y.dot(ones) == pytest.approx(7850.0 * LX * LY * LZ, rel=1e-12)
+    # Exact in exact arithmetic (the mass form is integrated exactly on affine cells). Round-off: the sum of
+    # the x-block's entries, computed from element entries of a few dozen operations each, then a product
+    # row by row and a dot: within γ_m·Σ|M_ij| with m = (row nnz + rows + 64). P2 mass matrices have
+    # negative entries, so Σ|M_ij| is the scale, not ρV (their ratio is computed). A mass form with the
+    # wrong ρ or quadrature is O(1) or O(h²) off.
+    indptr, indices, data = M.getValuesCSR()
+    rows = np.arange(0, n, 3)
+    abs_sum = sum(np.abs(data[indptr[i]:indptr[i + 1]][indices[indptr[i]:indptr[i + 1]] % 3 == 0]).sum() for i in rows)
+    m = int(np.diff(indptr).max()) + len(rows) + 64
+    assert y.dot(ones) == pytest.approx(7850.0 * LX * LY * LZ, rel=gamma(m) * abs_sum / (7850.0 * LX * LY * LZ))
 
 
 def test_dirichlet_diagonal_and_vectors(box):
@@ -83,19 +94,20 @@ def test_dirichlet_diagonal_and_vectors(box):
     owned = dofs[dofs < V.dofmap.index_map.size_local]
     local = d.getArray()
     for comp in range(bs):
-        assert np.allclose(local[owned * bs + comp], 5.0)
+        assert np.all(local[owned * bs + comp] == 5.0)   # the diagonal is set, not computed: exact
     L = dfx.form(ufl.inner(ufl.as_vector((0.0, 0.0, 1.0)), v) * ufl.dx)
     b = dfx.assemble_vector(L)
     dfx.apply_lifting(b, [a], [[bc]])
     b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
     dfx.set_bc(b, [bc])
-    assert np.allclose(b.getArray()[owned * bs + 2], 0.0)
-    # integral of the z load over the box = volume
+    assert np.all(b.getArray()[owned * bs + 2] == 0.0)   # set_bc writes the value 0: exact
+    # Σ b = ∫ 1 dV = the volume, less the share of the x0 nodes that set_bc zeroed: about a half cell
+    # layer, h/(2 LX) = 0.05/0.6 ≈ 8 % (P1), so 20 % (a load in the wrong direction or scaled is 100 % off).
     assert MPI.COMM_WORLD.allreduce(b.sum()) == pytest.approx(LX * LY * LZ * 1.0, rel=0.2)
     f = dolfinx.fem.Function(V)
     pv = dfx.petsc_vec(f)
     pv.set(2.0)
-    assert np.allclose(f.x.array[: pv.getLocalSize()], 2.0)  # same memory
+    assert np.all(f.x.array[: pv.getLocalSize()] == 2.0)  # same memory: bitwise
 
 
 def test_point_location(box):

@@ -1,7 +1,11 @@
 """Geometrically nonlinear statics (St. Venant–Kirchhoff, load stepping, Newton) against the elastica.
 
-References (independent of this code): the elastica table of a cantilever
-under a dead tip load (shared notes, references.md), its small-load
+References (independent of this code): the elastica of a cantilever under a
+dead tip load — with s the arc length / L and α = P L²/EI, θ'' = −α cos θ,
+θ(0) = 0, θ'(1) = 0, tip deflection w/L = ∫₀¹ sin θ ds, retreat
+u/L = ∫₀¹ (1 − cos θ) ds, tip rotation θ(1), whose elliptic-integral
+solution gives the table ELASTICA below to 5 digits (a collocation solution
+of the boundary-value problem reproduces every entry) —, its small-load
 perturbation series derived below, the roll-up of a cantilever under a
 follower end moment (a circle of radius EI/M), and exact properties of the
 rigid fit (rigid fields are recovered exactly, its derivative equals finite
@@ -13,7 +17,18 @@ The example case is a 1 m × 10 × 10 mm steel bar (L/h = 100, ν = 0) of
     10 elements: −3.0 / −6.0 / −2.4 %   and  −4.0 / −8.5 / −2.7 %
     20 elements: −0.23 / −0.45 / −0.16 % and −0.34 / −0.72 / −0.19 %
     40 elements: −0.01 / −0.02 / −0.01 % and −0.01 / −0.03 / −0.01 %
-(about h⁴), so 20 elements meet the 2 % tolerance with a factor 3 to spare.
+(about h⁴: the error falls 13× and 20× per halving, as Q2's O(h⁴) compliance
+error predicts), so 20 elements meet the 2 % tolerance with a factor 3 to spare.
+
+Round-off (tests marked ``roundoff``). The bar's K has κ = 5.6e9 (computed,
+fixture ``stiffness``; tests/reference/conditioning.py's closed form gives
+7.2e9). A converged Newton state is the zero of the computed residual, so
+its error is set by the residual, not by the linear solves (those only steer
+the iteration): ‖u − u*‖ ≤ ‖R(u)‖ / λ_min(K_T), with ‖R(u)‖ at most the final
+residual plus the residual's own round-off, the floor 4ε‖K‖∞‖u‖∞ that Newton
+stops at (reference/analyses/nonlinear_static.py). λ_min(K_T) is taken as
+λ_min(K) = 5.7 N/m (EI(βL)⁴/(NL³) = 5.9), with SAFETY for the deformed
+tangent and for rotations (rad) beside displacements (m).
 """
 from __future__ import annotations
 
@@ -23,12 +38,14 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_nomo, run_nomo_json
+from tests.reference.conditioning import computed_extremes
+from tests.tolerances import EPS, SAFETY, gamma, sum_bound
 
 CASE = "examples/reference/elastica.toml"
 E, H, L = 210e9, 0.01, 1.0
 EI = E * H**4 / 12                      # 175 N m²
 P_CASE = 350.0                          # N: α = P L²/EI = 2
-# notes/references.md, elastica: α -> (w/L, u/L, θ)
+# The elastica (module docstring): α -> (w/L, u/L, θ)
 ELASTICA = {1: (0.30172, 0.05643, 0.46135), 2: (0.49346, 0.16064, 0.78175),
             3: (0.60325, 0.25442, 0.98602), 6: (0.74457, 0.43459, 1.28370)}
 TOL = 0.02
@@ -52,13 +69,33 @@ def _h5(path):
 
 
 @pytest.fixture(scope="module")
+def stiffness():
+    """(‖K‖∞, λ_min(K)) of the example bar's linear stiffness (N/m; module docstring)."""
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    from reference.case import load_case
+    from reference.model import build_model
+
+    K = build_model(load_case(CASE), MPI.COMM_WORLD).K
+    return K.norm(PETSc.NormType.INFINITY), computed_extremes(K)[1]
+
+
+def newton_state_bound(final_residual: float, u_max: float, stiffness) -> float:
+    """Bound (m, rad) on a converged Newton state's error: (‖R‖ + 4ε‖K‖∞‖u‖∞)/λ_min, SAFETY (module docstring)."""
+    k_inf, lam_min = stiffness
+    return SAFETY * (final_residual + 4 * EPS * k_inf * u_max) / lam_min
+
+
+@pytest.fixture(scope="module")
 def alpha2(tmp_path_factory):
     out = tmp_path_factory.mktemp("elastica") / "alpha2.h5"
     return run_nomo_json(["reference", CASE, "-o", out]), out
 
 
 # ---------------------------------------------------------------- elastica
-def test_elastica_alpha_2_and_1(alpha2):
+@pytest.mark.roundoff
+def test_elastica_alpha_2_and_1(alpha2, stiffness):
     """α = 2 at the end and α = 1 at load step 5/10 (the stored history), within 2 % of the elastica."""
     summary, path = alpha2
     tip = summary["interfaces"]["tip"]
@@ -67,16 +104,32 @@ def test_elastica_alpha_2_and_1(alpha2):
     assert summary["load_factor"] == 1.0 and summary["steps"] == 10 and summary["step_cuts"] == 0
     assert max(summary["newton_iterations"]) < 10, summary["newton_iterations"]
     res = _h5(path)
-    assert np.allclose(res["steps"]["load_factor"], np.arange(1, 11) / 10)
+    # λ_k = k/10, exact to the rounding of at most 10 increments of Σ|Δλ| ≤ 1 (a wrong step is 0.1 off).
+    assert np.allclose(res["steps"]["load_factor"], np.arange(1, 11) / 10, rtol=0, atol=sum_bound(10, 1.0))
     h_u, h_rot = res["interfaces"]["tip"]["u"], res["interfaces"]["tip"]["rot"]
     assert h_u.shape == (10, 3) and h_rot.shape == (10, 3)
     _check_elastica(1, h_u[4], h_rot[4], "load step 5/10")
-    # The clamped root does not move; the tip's out-of-plane motion is round-off.
+    # The clamped root does not move: its nodes are exactly 0, so is its mean (bitwise), and its rotation is
+    # the polar factor of the exactly symmetric H = ∫ r rᵀ dA, the identity to the O(ε) of a 3 × 3 SVD:
+    # ‖δR‖ ≤ 2‖δH‖/(σ₂ + σ₃) (the polar factor's perturbation bound, Higham, Functions of Matrices,
+    # ch. 8) with ‖δH‖ ≤ γ₉‖H‖, σ₁ = σ₂ and σ₃ = 0 (a flat square patch): 2γ₉ (4e-15 rad), SAFETY for
+    # the SVD's own backward error.
     root = res["interfaces"]["root"]
-    assert np.abs(root["u"]).max() < 1e-14 and np.abs(root["rot"]).max() < 1e-12
-    assert np.abs(h_u[:, 0]).max() < 1e-10 and np.abs(h_rot[:, 1:]).max() < 1e-10
+    assert np.abs(root["u"]).max() == 0.0
+    assert np.abs(root["rot"]).max() <= SAFETY * 2 * gamma(9)
+    # The tip's out-of-plane motion is 0 in exact arithmetic (mirror symmetry of mesh and load, ν = 0); the
+    # out-of-plane bending mode is as soft as the in-plane one, so round-off in the residual moves it by at
+    # most the converged state's error (module docstring): ~5e-5 m against a 0.49 m deflection, so an
+    # asymmetric term of 1e-4 of the response still shows. Seen: 3e-15 m, 6e-14 rad.
+    u_max = np.abs(h_u).max()
+    bound = newton_state_bound(max(summary["final_residuals"]), u_max, stiffness)
+    assert np.abs(h_u[:, 0]).max() <= bound and np.abs(h_rot[:, 1:]).max() <= bound
     assert list(res["extra"]["newton_iterations"]) == summary["newton_iterations"]
-    assert all(r <= t for r, t in zip(summary["final_residuals"], [1e-3] * 10))
+    # Newton converged to the round-off floor of the residual, 4ε‖K‖∞‖u‖∞ (3e-5 N at the last step; the
+    # rtol part, 1e-9 of the load, is below it), not merely to some small number: SAFETY above that floor,
+    # far below the 350 N load that an unconverged step leaves a fraction of.
+    floor = 4 * EPS * stiffness[0] * u_max
+    assert all(r <= SAFETY * floor for r in summary["final_residuals"]), (summary["final_residuals"], floor)
 
 
 def test_elastica_alpha_6_and_3(tmp_path):
@@ -87,7 +140,8 @@ def test_elastica_alpha_6_and_3(tmp_path):
     tip = summary["interfaces"]["tip"]
     _check_elastica(6, tip["u"], tip["rot"], "final step")
     res = _h5(tmp_path / "a6.h5")
-    assert res["steps"]["load_factor"][9] == pytest.approx(1.5)
+    # λ = 3·10/20, to the rounding of its 10 increments (Σ|Δλ| = 1.5).
+    assert res["steps"]["load_factor"][9] == pytest.approx(1.5, rel=0, abs=sum_bound(10, 1.5))
     _check_elastica(3, res["interfaces"]["tip"]["u"][9], res["interfaces"]["tip"]["rot"][9], "step 10/20")
     assert max(summary["newton_iterations"]) < 10, summary["newton_iterations"]
 
@@ -96,7 +150,8 @@ def test_interface_support_gives_the_same_elastica(tmp_path, alpha2):
     """The root held by Bᵀu = 0 (linear constraints on the fit) instead of Dirichlet.
 
     The root patch barely turns, so the linear constraint is accurate; the
-    patch may warp, which changes w by O((h/L)²): measured 5e-7 relative.
+    patch may warp, which changes w by O((h/L)²) = 1e-4 (h = 10 mm, the
+    section): the tolerance (seen: 5e-7).
     """
     case = tmp_path / "iface.toml"
     case.write_text(open(CASE).read().replace('kind = "dirichlet"', 'kind = "interface"'))
@@ -106,7 +161,15 @@ def test_interface_support_gives_the_same_elastica(tmp_path, alpha2):
     w_dirichlet = alpha2[0]["interfaces"]["tip"]["u"][1]
     assert tip["u"][1] == pytest.approx(w_dirichlet, rel=1e-4)
     root = summary["interfaces"]["root"]
-    assert max(map(abs, root["u"] + root["rot"])) < 1e-12
+    # Bᵀu = 0 is restored by the Schur step of every Newton correction, to the rounding of sums over the
+    # patch's 27 DOFs (no κ: the correction uses the same computed solve), Σ|c_i||u_i| ≤ ‖c‖₁ max|u|,
+    # with ‖c‖₁ = 1 (translation) and ≤ (H/2)·A/J_xx = 6/H m⁻¹ (rotation), max|u| ≤ the
+    # tip's; the corrections' errors add over the run's iterations. The finite fit's mean is that linear
+    # mean, and its rotation the polar factor of a symmetric H then: the same order. SAFETY for the
+    # corrections' intermediate terms. ~2e-12 m, 1e-9 rad; a missing Schur step leaves O(1e-7) of |w|.
+    n_it, w = sum(summary["newton_iterations"]), abs(tip["u"][1])
+    assert max(map(abs, root["u"])) <= SAFETY * n_it * sum_bound(27, w)
+    assert max(map(abs, root["rot"])) <= SAFETY * n_it * sum_bound(27, 6 / H * w)
 
 
 def test_small_loads_approach_the_linear_solution(tmp_path):
@@ -119,6 +182,13 @@ def test_small_loads_approach_the_linear_solution(tmp_path):
     first order. The O(α⁴) remainder is ~0.2 % of the correction at α = 0.1
     (from the table at α = 0.5: 5 %, scaling with α²), the FE error of the
     correction ~0.5 %: 3 % tolerance. At α = 0.02 the ratio is 1 to 5e-5.
+
+    Round-off is NOT bounded below these tolerances: the 3 % of the α = 0.02
+    correction is 1.4e-6 of w, while the a-priori round-off of w is up to
+    β·κ = 1.2e-3 (tolerances.BACKWARD, κ = 5.6e9) for w_lin, and the converged
+    Newton state's (module docstring) ~2e-5 of w. Both runs apply nearly the
+    same matrix to the same load, so their errors largely cancel in the ratio
+    (seen: far below 1e-6), but that is not a bound.
     """
     lin = run_nomo_json(["reference", CASE, "-o", tmp_path / "lin.h5", "--set", 'analysis.type="linear_static"'])
     w_lin_unit = lin["interfaces"]["tip"]["u"][1] / P_CASE          # m/N
@@ -139,13 +209,21 @@ def test_small_loads_approach_the_linear_solution(tmp_path):
 
 
 @pytest.mark.mpi
-def test_two_ranks_match_one(tmp_path, alpha2):
+@pytest.mark.roundoff
+def test_two_ranks_match_one(tmp_path, alpha2, stiffness):
     two = run_nomo_json(["reference", CASE, "-o", tmp_path / "two.h5"], ranks=2)
     assert two["ranks"] == 2
     a = np.array(alpha2[0]["interfaces"]["tip"]["u"] + alpha2[0]["interfaces"]["tip"]["rot"])
     b = np.array(two["interfaces"]["tip"]["u"] + two["interfaces"]["tip"]["rot"])
-    # Newton stops at the residual's round-off floor (‖δu‖/‖u‖ ~ 1e-11 there): 1e-8 is solver tolerance.
-    assert np.abs(b - a).max() < 1e-8 * np.abs(a).max(), (a, b)
+    # Two converged Newton states of the same discrete problem: each within the state bound of the module
+    # docstring (its final residual plus the residual floor, over λ_min), ~1e-5 m of a 0.78 m motion; a
+    # partition error in f_int or in the fit's dots moves the state by O(1e-2) and more. Seen: 1e-13.
+    u_max = np.abs(a[:3]).max()
+    bound = sum(newton_state_bound(r["final_residuals"][-1], u_max, stiffness) for r in (alpha2[0], two))
+    assert np.abs(b - a).max() <= bound, (a, b, bound)
+    # Equal iteration counts are no exact round-off claim: convergence is quadratic, so the residual before
+    # the last iterate is ≥ 1e3× the tolerance (0.06 N vs 3e-5 N) and the last ≤ 1/6 of it — far apart
+    # compared with the 1e-12-relative difference of the two partitions' residuals.
     assert two["newton_iterations"] == alpha2[0]["newton_iterations"]
 
 
@@ -229,7 +307,8 @@ def test_follower_moment_rolls_half_a_circle(half_rollup):
 
 
 @pytest.mark.mpi
-def test_follower_moment_two_ranks_match_one(tmp_path):
+@pytest.mark.roundoff
+def test_follower_moment_two_ranks_match_one(tmp_path, stiffness):
     """Follower loads rotate owned node blocks and fit patches by Vec dots: 2 ranks give the 1-rank state.
 
     A quarter circle on the 20-element bar in 5 steps keeps both runs to seconds.
@@ -240,7 +319,11 @@ def test_follower_moment_two_ranks_match_one(tmp_path):
     assert two["ranks"] == 2 and one["interfaces"]["tip"]["rot"][0] > 1.4   # turned by ~π/2
     a = np.array(one["interfaces"]["tip"]["u"] + one["interfaces"]["tip"]["rot"])
     b = np.array(two["interfaces"]["tip"]["u"] + two["interfaces"]["tip"]["rot"])
-    assert np.abs(b - a).max() < 1e-8 * np.abs(a).max(), (a, b)
+    # As test_two_ranks_match_one: the same mesh, so the same ‖K‖∞ and λ_min (pure bending: K_T is K
+    # rotated, no axial force to shift it). ~4e-5 of a 0.6 m motion; seen: 4e-14.
+    u_max = np.abs(a[:3]).max()
+    bound = sum(newton_state_bound(r["final_residuals"][-1], u_max, stiffness) for r in (one, two))
+    assert np.abs(b - a).max() <= bound, (a, b, bound)
 
 
 @pytest.mark.slow
@@ -275,6 +358,7 @@ def _field(model, fn):
     return v
 
 
+@pytest.mark.roundoff
 def test_rigid_fit_recovers_a_large_rigid_motion_exactly(model):
     from reference.finite_motion import PatchFit, rotation_matrix
 
@@ -285,11 +369,20 @@ def test_rigid_fit_recovers_a_large_rigid_motion_exactly(model):
     c = iface.centroid
     u = _field(model, lambda X: t + (X - c) @ (R0 - np.eye(3)).T)
     f = fit.fit(u)
-    # Round-off: the 10 mm patch sits 1 m from the origin, so r = X − c keeps ~13 digits
-    # (|c|/|r| = 200) and H ~ r² ~12: measured 3e-12 on R.
-    assert np.abs(f.R - R0).max() < 1e-10
-    assert np.abs(f.rotvec - phi).max() < 1e-10
-    assert np.abs(f.mean - t).max() < 1e-12 and np.abs(f.translation - t).max() < 1e-12   # p = c here
+    # Exact in exact arithmetic; round-off. The 10 mm patch sits |c| = 1 m from the origin, so each r = X − c
+    # carries the coordinates' rounding ε|c|, and H = I_r + ∫ u rᵀ dA − ū ⊗ ∫r dA (|u| ≤ u_max = |t| + 2|r|)
+    # is off by ‖δH‖ ≤ 2ε|c|·u_max·A (the patch sums' own γ₂₇|u||r| A are 30× smaller). The polar factor
+    # moves by ≤ 2‖δH‖/(σ₂ + σ₃) (Higham, Functions of Matrices, ch. 8), σ₁ = σ₂ = A H²/12, σ₃ = 0 (flat
+    # patch): ‖δR‖ ≤ 48 ε|c| u_max / H² = 4e-11 (seen 1.7e-12). The rotation vector: ≤ 2× that at
+    # 2.5 rad (the log map's gain θ/(2 sin(θ/2)) = 1.3). The mean: ∫r dA = O(ε|c|A), so ū − t is
+    # 2ε|c| plus the dots' γ₂₇ u_max; SAFETY: 3e-14 m (seen 1e-15). A fit that is not exact for rigid
+    # fields (a linearised rotation, a wrong centroid) is off by O(|φ|²) or O(|t|).
+    u_max = np.linalg.norm(t) + 2 * math.sqrt(2) * H / 2
+    dR = 48 * EPS * np.linalg.norm(c) * u_max / H**2
+    assert np.abs(f.R - R0).max() <= dR
+    assert np.abs(f.rotvec - phi).max() <= 2 * dR
+    dt = SAFETY * (2 * EPS * np.linalg.norm(c) + sum_bound(27, u_max))
+    assert np.abs(f.mean - t).max() <= dt and np.abs(f.translation - t).max() <= dt   # p = c here
 
 
 def test_rigid_fit_linearises_to_the_linear_fit(model):
@@ -308,18 +401,25 @@ def test_rigid_fit_linearises_to_the_linear_fit(model):
     assert errs[0] < 1e-2 and errs[0] / errs[1] == pytest.approx(10, rel=0.1), errs
 
 
+@pytest.mark.roundoff
 def test_rotation_vector_branches():
     from reference.finite_motion import rotation_matrix, rotation_vector
 
     axis = np.array([0.0, 0.6, 0.8])
+    # Round trips through Rodrigues' formula and Shepperd's quaternion (both backward stable at every angle,
+    # π included): entries of size ≤ 1 from ≤ 5-term sums whose terms are ≤ |φ| ≤ π, SAFETY for sin, cos,
+    # sqrt and atan2: 3.5e-14; the principal value's norm is 2·atan2(s, w) ≤ π to 3 roundings. A branch
+    # that were ill conditioned near π (θ = acos((tr R − 1)/2)) errs by √ε ~ 1e-8 there.
     for angle in (0.0, 1e-9, 0.3, math.pi - 1e-7, math.pi):
         got = rotation_vector(rotation_matrix(angle * axis))
-        assert np.abs(rotation_matrix(got) - rotation_matrix(angle * axis)).max() < 1e-12
-        assert np.linalg.norm(got) <= math.pi + 1e-12
+        assert np.abs(rotation_matrix(got) - rotation_matrix(angle * axis)).max() <= SAFETY * sum_bound(5, math.pi)
+        assert np.linalg.norm(got) <= math.pi + sum_bound(3, math.pi)
     prev = np.zeros(3)
     for angle in np.linspace(0.0, 2.5 * math.pi, 31):     # through π and 2π: continuous
         prev = rotation_vector(rotation_matrix(angle * axis), prev)
-        assert np.abs(prev - angle * axis).max() < 1e-9, (angle, prev)
+        # the same round trip, plus 2πk added to a vector of size ≤ angle: SAFETY·γ₅(angle + π); a jump
+        # to the wrong branch is 2π.
+        assert np.abs(prev - angle * axis).max() <= SAFETY * sum_bound(5, angle + math.pi), (angle, prev)
 
 
 def test_rotation_rows_are_the_derivative_of_the_fit(model):
@@ -342,11 +442,19 @@ def test_rotation_rows_are_the_derivative_of_the_fit(model):
     plus.axpy(eps, du)
     minus.axpy(-eps, du)
     fd = (rotation_vector(f.R.T @ fit.fit(plus).R) - rotation_vector(f.R.T @ fit.fit(minus).R)) / (2 * eps)
+    # Truncation (theory): central differences err by O((ε|du|/r)²) relative, ε|du| ~ 1e-6 m on a patch of
+    # radius r = 5 mm: ~4e-8. Round-off: the coordinates' rounding is the same in both fits (it cancels);
+    # what does not is the patch sums' γ₂₇|u||r| A, a rotation error ≤ 24γ₂₇ u/(√2 H) ~ 2e-13 with
+    # |u| ~ 2 cm at the patch, over 2ε: 1e-7 rad/m against |ω| ~ 1e2: 1e-9. 1e-6 covers both with room;
+    # rotation rows that are not the fit's derivative (a linearised W) are off by O(|φ| = 1.3).
     assert np.abs(omega - fd).max() < 1e-6 * np.abs(omega).max(), (omega, fd)
 
 
+@pytest.mark.roundoff
 def test_svk_forms(model):
     """f_int = dW/du (central differences); K_T(0) = the linear stiffness K; K_T(u) du = d f_int."""
+    from petsc4py import PETSc
+
     from reference.hyperelastic import SVKOperator
 
     op = SVKOperator(model.eb, model.dirichlet)
@@ -356,29 +464,67 @@ def test_svk_forms(model):
     v = _field(model, lambda X: rng.standard_normal((n, 3)) * 1e-3)
     model.zero_dirichlet(u)
     model.zero_dirichlet(v)
-    # Central differences: truncation O(ε²) (measured 5.7e-6 at ε = 1e-4, 5.7e-8 at 1e-5), round-off
-    # ε_mach W / ε (3e-10 at ε = 1e-6).
-    up, um = u.copy(), u.copy()
-    up.axpy(1e-6, v)
-    um.axpy(-1e-6, v)
-    dW = (op.energy(up) - op.energy(um)) / 2e-6
-    assert op.internal_force(u).dot(v) == pytest.approx(dW, rel=1e-8)
-    eps = 1e-5
-    up, um = u.copy(), u.copy()
-    up.axpy(eps, v)
-    um.axpy(-eps, v)
+    n_cells = model.eb.mesh.topology.index_map(3).size_local
+    k_inf, u_inf = model.K.norm(PETSc.NormType.INFINITY), u.norm(PETSc.NormType.INFINITY)
+    # Terms of one f_int (or K_T) entry: 27 quadrature points (degree 2p = 4) × 3 (P:∇v) × ≤ 8 cells, of the
+    # size of K u: |δf_i| ≤ γ_n ‖K‖∞‖u‖∞ (the rigorous sum bound; Newton's floor uses 4ε for the same).
+    n_terms = 27 * 3 * 8
+    df = gamma(n_terms) * k_inf * u_inf
+
+    def pm(h):
+        """u + h v and u − h v."""
+        up, um = u.copy(), u.copy()
+        up.axpy(h, v)
+        um.axpy(-h, v)
+        return up, um
+
+    # f_int·v = dW·v. W is a quartic polynomial of the nodal values (E quadratic in ∇u, ψ quadratic in E,
+    # whatever the quadrature), so D(h) = (W(u + hv) − W(u − hv))/2h = W'v + c h² exactly (the h⁴ term needs
+    # W⁽⁵⁾ ≠ 0), and Richardson's (4D(h) − D(2h))/3 is W'v exactly: what is left is round-off. W sums
+    # n_cells × 27 non-negative terms of ~30 operations each: within γ_m W, m = 2·27·n_cells; the
+    # combination weighs the four energies by 4/(3·2h) and 1/(3·4h): ≤ 1.5 γ_m W/h. The dot f·v adds
+    # Σ_i |δf_i||v_i| ≤ df‖v‖₁ and γ_N Σ|f_i v_i|. h = 1e-4 keeps the energy part at 1e-8 of dW; the bound
+    # is ~3e-7 of dW, while a wrong term in f_int (its geometric part is 2e-2 of it at this ∇u) is 1e-2 off.
+    h = 1e-4
+    e1 = [op.energy(w) for w in pm(h)]
+    e2 = [op.energy(w) for w in pm(2 * h)]
+    dW = (4 * (e1[0] - e1[1]) / (2 * h) - (e2[0] - e2[1]) / (4 * h)) / 3
+    f = op.internal_force(u)
+    fv = f.dot(v)
+    fv_abs = float(np.abs(f.getArray()) @ np.abs(v.getArray()))
+    bound = (1.5 * gamma(2 * 27 * n_cells) * max(e1 + e2) / h + df * v.norm(PETSc.NormType.NORM_1)
+             + gamma(model.n_dofs) * fv_abs)
+    assert abs(fv - dW) <= bound, (fv, dW, bound)
+    assert bound < 1e-6 * abs(dW)
+    # K_T(u) v = d f_int·v: f_int is cubic in the nodal values (P = F S, F linear, S quadratic), so again the
+    # central difference errs by exactly c ε² and Richardson removes it. Round-off: each f_int entry within
+    # df, weighed 1.5/ε in the combination; K_T v within γ_n Σ|K_T,ij||v_j| ≤ γ_n ‖K‖∞‖v‖∞ per entry,
+    # SAFETY for K_T ≠ K at this ∇u. ~2e-7 of ‖K_T v‖ (asserted below 1e-6); a tangent without its
+    # geometric term is off by ~1e-2.
+    eps = 1e-4
     Kv = v.duplicate()
     op.tangent(u).mult(v, Kv)
-    dF = op.internal_force(up)
-    dF.axpy(-1.0, op.internal_force(um))
-    dF.scale(1 / (2 * eps))
+    p1, m1 = (op.internal_force(w) for w in pm(eps))
+    p2, m2 = (op.internal_force(w) for w in pm(2 * eps))
+    dF = p1.copy()
+    dF.axpy(-1.0, m1)
+    dF.scale(4 / (3 * 2 * eps))
+    dF.axpy(-1 / (3 * 4 * eps), p2)
+    dF.axpy(1 / (3 * 4 * eps), m2)
     dF.axpy(-1.0, Kv)
-    assert dF.norm() < 1e-6 * Kv.norm()
+    root_n = math.sqrt(model.n_dofs)
+    bound = (1.5 * df / eps + SAFETY * gamma(n_terms) * k_inf * v.norm(PETSc.NormType.INFINITY)) * root_n
+    assert dF.norm() <= bound, (dF.norm(), bound, Kv.norm())
+    assert bound < 1e-6 * Kv.norm()
+    # K_T(0) and K are the same bilinear form in exact arithmetic (both quadratures exact on these affine
+    # cells), assembled by two kernels: each entry within γ_n of its Σ|terms|, n = 27 points × 81 elasticity
+    # terms × ≤ 8 cells; SAFETY for the entries' cancellation (K's rows sum to zero on rigid modes): 8e-11.
+    # A tangent whose linear part differs (a factor 2 on μ, λ and μ swapped) is O(1) off.
     zero = u.duplicate()
     zero.zeroEntries()
     K0 = op.tangent(zero)
     K0.axpy(-1.0, model.K)
-    assert K0.norm() < 1e-10 * model.K.norm()
+    assert K0.norm() < 2 * SAFETY * gamma(27 * 81 * 8) * model.K.norm()
 
 
 def test_follower_tangent_is_consistent(tmp_path):
@@ -388,7 +534,7 @@ def test_follower_tangent_is_consistent(tmp_path):
     is raised to λ = 0.11; r = R(u) and du from solve_linearised. Central
     differences (R(u + ε du) − R(u − ε du)) / 2ε = J du = −r up to O(ε²) when
     the tangent is consistent; without the load stiffness they differ by the
-    follower term's share.
+    follower term's share. (Measured: defect/ε² = 14.72 from ε = 4e-2 to 2e-3.)
     """
     from mpi4py import MPI
 
@@ -419,13 +565,21 @@ def test_follower_tangent_is_consistent(tmp_path):
         out[0].axpy(1.0, r)
         return out[0].norm() / r.norm()
 
-    consistent = [defect(1e-2), defect(1e-3)]
+    eps = (2e-2, 5e-3)
+    consistent = [defect(e) for e in eps]
     problem.consistent = False
-    neglected = defect(1e-3)
+    neglected = defect(eps[1])
     print("relative defect of J du = -r: consistent", consistent, "load stiffness neglected", neglected)
-    # Measured: 1.5e-3, 1.5e-5 (the O(ε²) of central differences) and 0.69 without the load stiffness.
-    assert consistent[0] / consistent[1] == pytest.approx(100, rel=0.2), consistent
-    assert consistent[1] < 1e-4 and neglected > 0.1, (consistent, neglected)
+    # Theory: with the consistent tangent the defect is the central difference's C ε² (1 + O(ε²)), so the
+    # two defects are in the ratio (2e-2/5e-3)² = 16; the O(ε²) correction is ~(ε|du_node|/H)² ≲ 1e-3 (a
+    # node's share of du is ~1.4 cm, H = 1 cm): 1e-2. Round-off: each residual is within the floor
+    # (residual_floor: 4ε‖K_T‖∞‖u‖∞) of its exact value, so a defect is within floor/(ε‖r‖) (3.5e-6 at
+    # ε = 5e-3, 1 % of its defect; at ε = 1e-3 it would match the defect itself): added relative to each
+    # defect. Without the load stiffness the defect is that term's share of J du, independent of ε (0.69).
+    ro = [problem.residual_floor(u) / (e * r.norm()) for e in eps]
+    rel = 1e-2 + ro[0] / consistent[0] + ro[1] / consistent[1]
+    assert consistent[0] / consistent[1] == pytest.approx((eps[0] / eps[1]) ** 2, rel=rel), (consistent, rel)
+    assert consistent[1] < 1e-3 and neglected > 0.1, (consistent, neglected)
 
 
 # ---------------------------------------------------------------- the Newton solver alone
@@ -463,7 +617,11 @@ def test_newton_line_searches_rescue_a_diverging_newton(line_search):
     assert len(info.value.history) >= 2 and "residual history" in str(info.value)
     u = _vec(start)
     res = NewtonSolver(rtol=1e-12, max_iterations=25, line_search=line_search).solve(problem, u)
-    assert np.allclose(u.getArray(), np.tan(problem.c), atol=1e-12)
+    # Converged: |R| ≤ tol = 1e-12 |R₀|, and u − u* = R/R'(ξ) = R (1 + ξ²) with ξ ≈ tan c; plus the round-off
+    # of arctan and tan at |u| ≤ 0.21 (a few ulps, γ₃): 2.1e-12 in all. rtol = 0: the default rtol 1e-5
+    # would accept 2e-6 and hide a non-converged iterate.
+    tol_u = res.tolerance * (1 + np.max(np.tan(problem.c)) ** 2) + sum_bound(3, 1.0)
+    assert np.allclose(u.getArray(), np.tan(problem.c), rtol=0, atol=tol_u)
     assert res.iterations < 15 and res.residual <= res.tolerance
     # Near the root the full step is taken: quadratic convergence at the end.
     h = res.residual_history

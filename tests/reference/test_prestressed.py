@@ -20,6 +20,14 @@ stress of the full load, including P's bending and shear stresses — adds
 nothing at first order: those stresses are odd over the section (σ_zz ∝ y)
 or paired with odd kinematics (τ_yz), so they integrate out of K_geo's
 bending terms.
+
+Round-off. Every deflection here is one direct solve of K + s·K_geo, whose
+tip deflection carries at most β·κ relative (tests/tolerances.py,
+solve_bound), κ ≤ κ(K) = 4.4e8 (the closed form of
+tests/reference/conditioning.py, computed 4.3e8 for this mesh; tension only
+raises λ_min): 9.7e-5 per solve. That is far below TOL, but not below the
+small differences 1 − w_B/w_A of test_small_prestress_tends_to_model_a,
+whose tolerance therefore adds it.
 """
 from __future__ import annotations
 
@@ -29,12 +37,15 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_nomo, run_nomo_json
+from tests.reference.conditioning import bar_kappa
+from tests.tolerances import solve_bound
 
 CASE = "examples/reference/prestressed_cantilever.toml"
 E, H, L, P = 210e9, 0.02, 1.0, 100.0
 EI = E * H**4 / 12
 W_A = P * L**3 / (3 * EI)
 TOL = 1.5e-3
+PER_SOLVE = solve_bound(bar_kappa(E=E, nu=0.0, length=L, width=H, height=H, size=0.02))   # module docstring
 
 
 def beam_column_tip(N: float) -> float:
@@ -74,20 +85,29 @@ def test_compression_softens_as_the_beam_column(tmp_path):
     assert out["interfaces"]["tip"]["u"][1] == pytest.approx(beam_column_tip(-EI / L**2), rel=TOL)
 
 
+@pytest.mark.roundoff
 def test_small_prestress_tends_to_model_a(tension, tmp_path):
     """w_B/w_A → 1 as the prestress → 0, linearly: 1 − ratio = (2/5)(kL)² s + O(s²) at prestress_scale s.
 
     The closed form at N·s gives the same ratio to O(s²); the 3D solid's
     ratio carries the shear/discretisation offset of w_A and w_B alike, which
-    cancels in the ratio to ~6e-4 of (1 − ratio) (see the module docstring).
+    cancels in the ratio to ~6e-4 of (1 − ratio) (see the module docstring):
+    1e-2 of (1 − ratio). The series' next term, w/w_A = 1 − (2/5)(kL)²s +
+    (17/105)(kL)⁴s² − ..., is (17/42)(kL)²s = 1.6e-2 of the first at s = 1e-2,
+    hence 2e-2 against the leading term.
+    Both tolerances add the round-off of the two solves, 2β·κ of the ratio,
+    relative to the small 1 − ratio (1.6e-2 and 1.6e-3): 1.2e-2 and 0.12 —
+    the worst case; seen: ~1e-7 of the ratio. A prestress not scaled by s, or
+    a K_geo with the wrong sign or factor, is off by O(1).
     """
     for s in (1e-2, 1e-3):
         out = run_nomo_json(["reference", CASE, "-o", tmp_path / f"s{s}.h5",
                              "--set", f"analysis.prestress_scale={s}"])
         ratio = out["interfaces"]["tip"]["u"][1] / out["linear_interfaces"]["tip"]["u"][1]
         expected = beam_column_tip(11200.0 * s) / W_A
-        assert 1 - ratio == pytest.approx(1 - expected, rel=1e-2), (s, ratio, expected)
-        assert 1 - ratio == pytest.approx(0.4 * 4.0 * s, rel=2e-2)  # (kL)² = 4 at s = 1
+        roundoff = 2 * PER_SOLVE / (1 - expected)
+        assert 1 - ratio == pytest.approx(1 - expected, rel=1e-2 + roundoff), (s, ratio, expected)
+        assert 1 - ratio == pytest.approx(0.4 * 4.0 * s, rel=2e-2 + roundoff)  # (kL)² = 4 at s = 1
 
 
 def test_above_buckling_is_refused(tmp_path):
@@ -100,9 +120,12 @@ def test_above_buckling_is_refused(tmp_path):
 
 
 @pytest.mark.mpi
+@pytest.mark.roundoff
 def test_two_ranks_match_one(tension, tmp_path):
     two = run_nomo_json(["reference", CASE, "-o", tmp_path / "two.h5"], ranks=2)
     assert two["ranks"] == 2
     a, b = np.array(tension["interfaces"]["tip"]["u"]), np.array(two["interfaces"]["tip"]["u"])
-    # Two direct solves of the same matrices: agreement to round-off times the condition (~1e-12).
-    assert abs(b[1] / a[1] - 1) < 1e-9 and abs(b[2] / a[2] - 1) < 1e-9, (a, b)
+    # Two direct solves of the same matrices in two partitions: each tip component within β·κ of the exact
+    # one (module docstring; the axial u_z has the far smaller rod κ, but the bending κ bounds it too):
+    # 1.9e-4, against the O(1e-2) and more of a partition error. Seen: ~1e-12.
+    assert abs(b[1] / a[1] - 1) < 2 * PER_SOLVE and abs(b[2] / a[2] - 1) < 2 * PER_SOLVE, (a, b)

@@ -9,6 +9,17 @@ frequency Ω gets the continuous response at the pre-warped frequency
 Ω̂ = (2/Δt) tan(ΩΔt/2) (bilinear transform). Exact energy conservation of the
 trapezoidal rule for a linear undamped system; Euler–Bernoulli for the
 inertial bending of a spinning arm.
+
+Round-off (tests marked ``roundoff``; tests/tolerances.py). ω₁ comes from a
+shift-invert eigensolve: λ₁ = ω₁² is within BACKWARD·κ(K) (eig_bound with the
+Rayleigh quotient λ_min(K) of the bending mode), κ(K) = 1.1e7 computed for
+the clamped bar (fixture ``omega_error``), so ω₁ within half that, 1.2e-6;
+SLEPc's own tolerance (1e-10 on the residual) adds ~1e-10. A time history of
+n steps through one factorisation of the step matrix J = c_M M + c_C C + c_K K
+carries at most n·β·κ(J) of its amplitude (each step's solve error is carried
+on, not amplified: the schemes have spectral radius ≤ 1), κ(J) computed on
+the free DOFs (:func:`kappa_step`). Closed forms that use ω₁ add ω₁'s error
+times their sensitivity to it.
 """
 from __future__ import annotations
 
@@ -27,6 +38,8 @@ from reference.prescribed_motion import rotation
 from reference.time_integration import (Scheme, amplification_matrix, newmark_period_ratio, sdof_step,
                                         spectral_radius, trapezoidal_pole)
 from tests.conftest import ROOT, run_nomo, run_nomo_json
+from tests.reference.conditioning import CANTILEVER, bar_nodes, computed_extremes, computed_kappa
+from tests.tolerances import EPS, SAFETY, eig_bound, solve_bound, sum_bound
 
 STEEL = "E=210e9,nu=0.3,rho=7850"
 EXAMPLE = os.path.join(ROOT, "examples", "reference", "transient_cantilever.toml")
@@ -66,6 +79,36 @@ def settings(model, **options):
     return transient.parse_options({"dt": 1e-4, "t_end": 1e-3, **options}, model.case.source)
 
 
+@pytest.fixture(scope="module")
+def omega_error(clamped):
+    """Relative round-off of ω₁ of the clamped bar: ½·BACKWARD·κ(K), κ(K) = 1.1e7 (module docstring)."""
+    lam_max, lam_min = computed_extremes(clamped[0].K)
+    return 0.5 * eig_bound(lam_max, lam_min)
+
+
+def kappa_step(model, s) -> float:
+    """κ of the step matrix J = c_M M + c_C (αM + βK) + c_K K of settings ``s`` on the free DOFs."""
+    cm, cc, ck = s.scheme.jacobian_coefficients(s.dt)
+    a, b = s.rayleigh
+    return computed_kappa(model.K, model.M, (cm + cc * a) / (ck + cc * b))
+
+
+def recurrence_fit(q):
+    """(c1, c2, dc): least squares of q_{n+1} = c1 q_n + c2 q_{n−1}, and a bound dc on |δc1|, |δc2|.
+
+    A single damped mode sampled every Δt obeys the recurrence exactly; the samples' deviation e from
+    it (round-off of the run; other modes left in the start vector by the eigensolver) moves the fit by
+    δc = A⁺e, ‖δc‖ ≤ ‖A⁺‖₂‖e‖₂. The fit's residual r is e's part outside range(A); noise that does not
+    conspire with the sinusoid has as much inside, so ‖e‖ ≈ √2‖r‖, and SAFETY on top. Also returns
+    ‖r‖/‖q‖, which the tests bound by the samples' round-off (a second mode in q would show there).
+    """
+    A = np.column_stack([q[1:-1], q[:-2]])
+    (c1, c2), *_ = np.linalg.lstsq(A, q[2:], rcond=None)
+    r = q[2:] - A @ np.array([c1, c2])
+    dc = SAFETY * np.linalg.norm(np.linalg.pinv(A), 2) * math.sqrt(2) * np.linalg.norm(r)
+    return c1, c2, dc, np.linalg.norm(r) / np.linalg.norm(q)
+
+
 def zero_crossings(t, q):
     """Times where q changes sign, by linear interpolation between samples."""
     i = np.nonzero(np.sign(q[:-1]) * np.sign(q[1:]) < 0)[0]
@@ -84,23 +127,39 @@ def crossing_phase_error(theta: float) -> float:
 
 
 # ---------------------------------------------------------------- time_integration (pure numpy)
+@pytest.mark.roundoff
 def test_chung_hulbert_coefficients_and_spectral_radius():
     """ρ∞ = 1 is the trapezoidal rule; the spectral radius at ωΔt → ∞ is ρ∞; ~1 at ωΔt → 0."""
     tr = Scheme.generalized_alpha(1.0)
-    assert (tr.alpha_m, tr.alpha_f, tr.gamma, tr.beta) == pytest.approx((0.5, 0.5, 0.5, 0.25), abs=1e-15)
+    # Dyadic values from a few operations on O(1) numbers: a few roundings at most.
+    assert (tr.alpha_m, tr.alpha_f, tr.gamma, tr.beta) == pytest.approx((0.5, 0.5, 0.5, 0.25), abs=sum_bound(4, 1.0))
     for rho in (0.0, 0.5, 0.8, 1.0):
         sc = Scheme.generalized_alpha(rho)
-        # The limit is a triple eigenvalue −ρ∞ (the scheme's design), approached like (ωΔt)^(-2/3)
-        # (a perturbed Jordan block): within 2.2e-3 at ωΔt = 1e4, 1e-5 at 1e9.
-        assert spectral_radius(sc, 1e9) == pytest.approx(rho, abs=1e-5)
-        assert spectral_radius(sc, 1e-3) == pytest.approx(1.0, abs=1e-6)
-    assert spectral_radius(Scheme.newmark(), 1e6) == pytest.approx(1.0, abs=1e-12)
+        # The limit is a triple eigenvalue −ρ∞ (the scheme's design), approached like (ωΔt)^(-2/3) (a
+        # perturbed Jordan block; the coefficient is ≤ 1: 2.2e-3 at ωΔt = 1e4, 1e-4 at 1e6), so 1e-6 at
+        # 1e9. There the computed eigenvalues of the 3 × 3 matrix A are those of A + E, ‖E‖ ~ ε‖A‖, and
+        # a triple root moves by ‖E‖^(1/3) (≈ 9e-6 for ‖A‖ = 5.8): that, SAFETY inside the cube root,
+        # dominates. A wrong limit (α_m, α_f of another family) is O(0.1) off.
+        x = 1e9
+        norm_a = np.linalg.norm(amplification_matrix(sc, x), 2)
+        assert spectral_radius(sc, x) == pytest.approx(rho, abs=2 * x ** (-2 / 3) + (SAFETY * EPS * norm_a) ** (1 / 3))
+        # ωΔt → 0: 1 − |z| = O((ωΔt)⁴) (generalised-α's dissipation; ≤ 0.5 (ωΔt)⁴ for ρ∞ ∈ [0, 1]); the
+        # physical pair is split by 2ωΔt, so its round-off is ε‖A‖/(ωΔt), SAFETY: 2e-12 in all.
+        x = 1e-3
+        norm_a = np.linalg.norm(amplification_matrix(sc, x), 2)
+        assert spectral_radius(sc, x) == pytest.approx(1.0, abs=x**4 + SAFETY * EPS * norm_a / x)
+    # Average acceleration: |z| = 1 at every ωΔt. Near ωΔt = ∞ the pair nearly coalesces at −1, but |z|² of
+    # a complex pair is the determinant of its real 2 × 2 Schur block, well conditioned: SAFETY·ε‖A‖.
+    norm_a = np.linalg.norm(amplification_matrix(Scheme.newmark(), 1e6), 2)
+    assert spectral_radius(Scheme.newmark(), 1e6) == pytest.approx(1.0, abs=SAFETY * EPS * norm_a)
 
 
 @pytest.mark.parametrize("scheme", [Scheme.newmark(), Scheme.generalized_alpha(0.8), Scheme.generalized_alpha(0.0)])
 def test_second_order_accuracy(scheme):
     """Damped oscillator over 0 < t < 1: the largest error against the exact solution falls
-    as Δt² (rate fitted over four halvings)."""
+    as Δt² (rate fitted over four halvings). The next term of the error is (ωΔt)² smaller,
+    ≤ 1.6e-2 at the coarsest step, so the fitted rate is 2 to ±0.1; a first-order scheme
+    (γ ≠ ½) gives 1."""
     w, zeta = 2.0 * math.pi, 0.05
     wd = w * math.sqrt(1.0 - zeta**2)
     errs, dts = [], [1 / 50, 1 / 100, 1 / 200, 1 / 400]
@@ -116,26 +175,36 @@ def test_second_order_accuracy(scheme):
     assert 1.9 < rate < 2.1, f"observed order {rate:.3f} (errors {errs})"
 
 
+@pytest.mark.roundoff
 def test_average_acceleration_pole_closed_form():
     """The amplification matrix's physical eigenvalues are exp(s̃Δt), s̃ = (2/Δt) artanh(sΔt/2)."""
     w, zeta, dt = 2.0 * math.pi, 0.05, 0.05
     s = complex(-zeta * w, w * math.sqrt(1 - zeta**2))
-    lam = np.linalg.eigvals(amplification_matrix(Scheme.newmark(), w * dt, zeta))
+    A = amplification_matrix(Scheme.newmark(), w * dt, zeta)
+    lam, V = np.linalg.eig(A)
     z = lam[np.argmax(lam.imag)]
-    assert np.log(z) / dt == pytest.approx(trapezoidal_pole(s, dt), rel=1e-12)
+    # Exact in exact arithmetic. A simple eigenvalue of the 3 × 3 A is within ε‖A‖·κ(V) (Bauer–Fike), A's
+    # entries within γ₉ of their sums; log z / Δt then relative to |log z| = |s̃|Δt = 0.31; SAFETY for
+    # artanh and log: ~4e-13. The continuous pole s itself is (sΔt)²/12 = 8e-3 away.
+    rel = SAFETY * sum_bound(9, np.linalg.norm(A, 2)) * np.linalg.cond(V) / (abs(z) * abs(np.log(z)))
+    assert np.log(z) / dt == pytest.approx(trapezoidal_pole(s, dt), rel=rel)
     x = w * dt
-    assert newmark_period_ratio(x) == pytest.approx(x / (2 * math.atan(x / 2)), rel=1e-14)
+    # The same closed form, evaluated the same way: a few roundings.
+    assert newmark_period_ratio(x) == pytest.approx(x / (2 * math.atan(x / 2)), rel=sum_bound(4, 1.0))
 
 
 # ---------------------------------------------------------------- the finite-element transient
-def test_free_vibration_period_elongation(clamped):
+@pytest.mark.roundoff
+def test_free_vibration_period_elongation(clamped, omega_error):
     """First bending mode released from rest: period = 2π/ω₁ · ωΔt/(2 arctan(ωΔt/2)).
 
     ωΔt = 0.3 gives a 0.75 % elongation, ~100 times the measurement error: a zero
     crossing interpolated linearly is off by at most e(θ) rad of phase
     (crossing_phase_error), so the period over m half periods is off by at most
     2 e / (m π) relative. The elongation also matches (ωΔt)²/12 up to its
-    next series term (ωΔt)⁴/180.
+    next series term (ωΔt)⁴/180. Round-off (module docstring): the samples'
+    n·β·κ(J) of the amplitude is a phase error of as many radians, and T₁ uses
+    ω₁, off by its own round-off.
     """
     model, w1, phi, k, _ = clamped
     x = 0.3
@@ -151,21 +220,30 @@ def test_free_vibration_period_elongation(clamped):
     assert m >= 19
     T_meas = 2.0 * (tc[-1] - tc[0]) / m
     ratio = newmark_period_ratio(x)
-    tol = 2.0 * crossing_phase_error(x * ratio ** -1) / (m * math.pi) + 1e-9
+    phase_roundoff = s.n_steps * solve_bound(kappa_step(model, s))
+    tol = 2.0 * (crossing_phase_error(x * ratio ** -1) + phase_roundoff) / (m * math.pi) + omega_error
     assert T_meas / (T1 * ratio) - 1.0 == pytest.approx(0.0, abs=tol), \
         f"measured period {T_meas:.9e} s, closed form {T1 * ratio:.9e} s (tol {tol:.1e})"
     assert T_meas / T1 - 1.0 == pytest.approx(x * x / 12, abs=x**4 / 180 + tol)
     assert res.summary["factorizations"] == 1
 
 
+@pytest.mark.roundoff
 @pytest.mark.parametrize("support", ["dirichlet", "interface"])
 def test_energy_conservation_undamped(support):
     """Unforced, undamped average acceleration: kinetic + strain energy constant over 1000 steps.
 
     The trapezoidal rule conserves the quadratic energy of a linear system exactly;
-    1e-6 relative is the brief's bound, round-off gives ~1e-12. Released from the
-    static tip-load shape (many modes). With interface supports the constraints
-    Bᵀu = 0 hold to round-off at every step (their reactions do no work).
+    1e-6 relative is the brief's bound. Released from the static tip-load shape
+    (many modes). With interface supports the constraints Bᵀu = 0 hold to
+    round-off at every step (their reactions do no work).
+
+    Round-off: each step's solve leaves a residual force ≤ β‖J‖‖u‖ whose work on
+    the step's Δu ≈ ω₁Δt·u changes E by ≤ 2β(‖J‖/λ_min(K))ω₁Δt of it; over 1000
+    steps (ω₁Δt = 0.025, ‖J‖/λ_min(K) = 1.3e6) that is 6e-7 for β = 1e-14, the
+    backward error MUMPS reports on these matrices (tests/tolerances.py), and
+    1.4e-5 for the module's worst-case BACKWARD = 1e3·ε: the brief's 1e-6 is met
+    with realistic, not with worst-case, round-off (seen: 3e-12 and 6e-12).
     """
     case = bar_case(length=0.3, size=0.015, support=support)
     model = build_model(case, MPI.COMM_WORLD)
@@ -184,18 +262,26 @@ def test_energy_conservation_undamped(support):
     if support == "interface":
         root = res.histories["root"]
         tip_scale = np.abs(res.histories["tip"][:, :3]).max()
-        assert np.abs(root[:, :3]).max() < 1e-10 * tip_scale   # round-off of the Schur step
+        # Round-off of the Schur step: Cᵀu to the rounding of sums over the root patch's 27 DOFs (3 × 3
+        # nodes), terms ≤ the tip's displacement; the predictor carries each step's residue into the next,
+        # so they add up over the steps: SAFETY·n·γ₂₇ = 6e-11 of the tip motion (seen: 7e-12). A penalty
+        # without the Schur correction leaves O(1e-7).
+        assert np.abs(root[:, :3]).max() <= SAFETY * s.n_steps * sum_bound(27, tip_scale)
 
 
-def test_rayleigh_decay_rate(clamped):
+@pytest.mark.roundoff
+def test_rayleigh_decay_rate(clamped, omega_error):
     """Damped mode: decay rate and frequency from the samples equal the trapezoidal map of
     s = −ζω + iω√(1−ζ²), ζ = α/(2ω) + βω/2; the log decrement matches 2πζ/√(1−ζ²).
 
     A single damped mode sampled every Δt obeys q_{n+1} = 2Re(z) q_n − |z|² q_{n−1}
-    exactly; the least-squares fit of that recurrence gives z to round-off, so
-    the closed form is checked to 1e-7. Expanding s̃ = s (1 + (sΔt)²/12 + …) for
-    small ζ, the discrete log decrement is smaller than the continuous one by
-    (ωΔt)²/6 (1.7e-3 at ωΔt = 0.1); asserted to 10 % of that term.
+    exactly; the least-squares fit of that recurrence gives z to the samples'
+    round-off (recurrence_fit), and the closed form, evaluated at ω₁, inherits
+    ω₁'s error with a gain ≤ 2 (σ̃ ≈ α/2 + βω²/2, ω̃_d ≈ ω): a few 1e-6 in all,
+    against the (ωΔt)²/12 = 8e-4 by which the continuous pole differs. Expanding
+    s̃ = s (1 + (sΔt)²/12 + …) for small ζ, the discrete log decrement is smaller
+    than the continuous one by (ωΔt)²/6 (1.7e-3 at ωΔt = 0.1); asserted to 10 %
+    of that term (the next, (ωΔt)⁴/…, is 1e-5 of it).
     """
     model, w1, phi, k, _ = clamped
     alpha, beta = 10.0, 2e-5
@@ -207,29 +293,41 @@ def test_rayleigh_decay_rate(clamped):
     u0.scale(1e-3)
     res = transient.integrate(model, s, u0=u0)
     q = res.histories["tip"][:, k]
-    A = np.column_stack([q[1:-1], q[:-2]])
-    c1, c2 = np.linalg.lstsq(A, q[2:], rcond=None)[0]
+    c1, c2, dc, misfit = recurrence_fit(q)
+    assert misfit <= s.n_steps * solve_bound(kappa_step(model, s))   # one mode, to the samples' round-off
     modulus, angle = math.sqrt(-c2), math.acos(c1 / (2 * math.sqrt(-c2)))
     sigma, wd = -math.log(modulus) / dt, angle / dt
     s_tilde = trapezoidal_pole(complex(-zeta * w1, w1 * math.sqrt(1 - zeta**2)), dt)
-    assert sigma == pytest.approx(-s_tilde.real, rel=1e-7)
-    assert wd == pytest.approx(s_tilde.imag, rel=1e-7)
+    # σ = −ln√(−c2)/Δt: δσ = δc2/(2|c2|Δt); ω_d = acos(g)/Δt, g = c1/(2√(−c2)): δω_d = δg/(sin(ω_dΔt) Δt).
+    d_sigma = dc / (2 * abs(c2) * dt) / sigma
+    d_g = dc / (2 * modulus) + abs(c1) * dc / (4 * modulus**3)
+    d_wd = d_g / (math.sin(angle) * angle)
+    assert sigma == pytest.approx(-s_tilde.real, rel=d_sigma + 2 * omega_error)
+    assert wd == pytest.approx(s_tilde.imag, rel=d_wd + 2 * omega_error)
     delta = 2 * math.pi * sigma / wd
     assert delta / (2 * math.pi * zeta / math.sqrt(1 - zeta**2)) - 1 == pytest.approx(-x * x / 6, abs=x * x / 60)
     # Energy balance: E(t) + dissipated = E(0) (exact for the trapezoidal rule, trapezoidal dissipation).
+    # NOT a worst-case round-off bound (seen: 4.5e-11): each step's solve residual does work on Δu; for a
+    # residual of random sign over the N = 1836 DOFs that is ~ε·κ(K)·ω₁Δt/√N = 5e-12 per step, 1e-10 over
+    # 315 steps as a random walk, 2e-9 if they all add, and up to 2β·κ(K)·ω₁Δt per step if the residual
+    # lines up with the mode. A dissipation not integrated by the trapezoidal rule is off by
+    # O((ωΔt)²) = 1e-2 of the ~60 % dissipated.
     E = res.extra["kinetic_energy"] + res.extra["strain_energy"] + res.extra["damping_dissipation"]
     assert np.max(np.abs(E - E[0])) < 1e-9 * E[0]
 
 
-def test_harmonic_steady_state(clamped):
+@pytest.mark.roundoff
+def test_harmonic_steady_state(clamped, omega_error):
     """Modal force M φ₁ sin Ωt (only mode 1 responds): the steady amplitude is
     1/|ω² − Ω̂² + 2iζωΩ̂| with the pre-warped Ω̂ = (2/Δt) tan(ΩΔt/2) — the bilinear
     transform is exact for the trapezoidal rule.
 
     ζ = 0.1 (mass-proportional), fitted over the last 3 periods after the free part
     has decayed by e^{−ζω t} < 1e-6; the fit at known Ω is exact for a sinusoid, so
-    1e-5 relative covers the decayed transient. The continuous amplitude at Ω
-    itself differs by O((ΩΔt)²).
+    1e-5 relative covers the decayed transient. Round-off: the closed form uses ω₁
+    (Ω = 0.8ω₁, α = 2ζω₁), whose error enters with the gain ∂ln amp/∂ln ω ≈
+    2/(1 − 0.8²) = 5.6 (module docstring), and the samples' n·β·κ(J). The
+    continuous amplitude at Ω itself differs by O((ΩΔt)²).
     """
     model, w1, phi, k, tip_k = clamped
     zeta = 0.1
@@ -246,16 +344,20 @@ def test_harmonic_steady_state(clamped):
     A = np.column_stack([np.sin(Om * t[keep]), np.cos(Om * t[keep])])
     amp = np.linalg.norm(np.linalg.lstsq(A, q[keep], rcond=None)[0])
     Oh = 2 / dt * math.tan(Om * dt / 2)
-    assert amp == pytest.approx(1 / abs(w1**2 - Oh**2 + 2j * zeta * w1 * Oh), rel=1e-5)
+    rel = 1e-5 + 5.6 * omega_error + s.n_steps * solve_bound(kappa_step(model, s))
+    assert amp == pytest.approx(1 / abs(w1**2 - Oh**2 + 2j * zeta * w1 * Oh), rel=rel)
     assert amp == pytest.approx(1 / abs(w1**2 - Om**2 + 2j * zeta * w1 * Om), rel=(Om * dt) ** 2)
 
 
-def test_generalized_alpha_mode_matches_amplification_matrix(clamped):
+@pytest.mark.roundoff
+def test_generalized_alpha_mode_matches_amplification_matrix(clamped, omega_error):
     """Generalised-α (ρ∞ = 0.5) on mode 1 at ω₁Δt = 0.3: after the spurious root has died out
     (its modulus is below 0.5 per step: 60 steps leave < 1e-18), the tip history is a damped
     sinusoid whose per-step factor z equals the physical eigenvalue of the scheme's 3×3
-    amplification matrix at ω₁Δt (a closed form of the scalar recurrence) to 1e-7; the
-    numerical damping is real (|z| < 1) and the energy decays as |z|^(2n)."""
+    amplification matrix at ω₁Δt (a closed form of the scalar recurrence) to the fit's
+    round-off (recurrence_fit) plus ω₁'s error times z's sensitivity to ωΔt (~1e-7 for
+    2Re z); the numerical damping is real (|z| < 1, by 1.4e-4) and the energy decays as
+    |z|^(2n)."""
     model, w1, phi, k, _ = clamped
     x, rho = 0.3, 0.5
     dt = x / w1
@@ -264,11 +366,19 @@ def test_generalized_alpha_mode_matches_amplification_matrix(clamped):
     u0.scale(1e-3)
     res = transient.integrate(model, s, u0=u0)
     q = res.histories["tip"][60:, k]
-    c1, c2 = np.linalg.lstsq(np.column_stack([q[1:-1], q[:-2]]), q[2:], rcond=None)[0]
-    lam = np.linalg.eigvals(amplification_matrix(Scheme.generalized_alpha(rho), x))
-    z = lam[np.argmax(lam.imag)]
-    assert math.sqrt(-c2) == pytest.approx(abs(z), rel=1e-7)
-    assert c1 == pytest.approx(2 * z.real, rel=1e-7)
+    c1, c2, dc, misfit = recurrence_fit(q)
+    assert misfit <= s.n_steps * solve_bound(kappa_step(model, s))   # one mode, to the samples' round-off
+
+    def z_at(xx):
+        lam = np.linalg.eigvals(amplification_matrix(Scheme.generalized_alpha(rho), xx))
+        return lam[np.argmax(lam.imag)]
+
+    z = z_at(x)
+    # Sensitivity of z to ln(ωΔt), by central differences of the closed form (h = 1e-5: truncation 1e-10).
+    dz = (z_at(x * (1 + 1e-5)) - z_at(x * (1 - 1e-5))) / 2e-5
+    d_mod = dc / (2 * math.sqrt(-c2)) + abs(dz) * omega_error
+    assert math.sqrt(-c2) == pytest.approx(abs(z), abs=d_mod)
+    assert c1 == pytest.approx(2 * z.real, abs=dc + 2 * abs(dz.real) * omega_error)
     assert abs(z) < 1 - 1e-4
     E = res.extra["kinetic_energy"] + res.extra["strain_energy"]
     # E ∝ amplitude² = |z|^(2n); the sampled energy's phase dependence is O((ωΔt)² (1 − |z|)) per cycle.
@@ -310,10 +420,19 @@ def test_prescribed_spin_up_follows_rigid_rotation():
     assert res.summary["newton_iterations_max"] <= 20
 
 
+@pytest.mark.roundoff
 @pytest.mark.parametrize("nonlinear", [False, True])
 def test_static_start_stays_at_rest(nonlinear):
-    """initial = "static" under a constant load is an equilibrium: the state does not move
-    (to the solver and Newton tolerances: 1e-9 of the deflection)."""
+    """initial = "static" under a constant load is an equilibrium: the state does not move,
+    to the error of the static start, which then acts as a suddenly applied load (dynamic
+    load factor ≤ 2), and of the steps.
+
+    Linear: the static solve is within β·κ(K) (κ(K) = 1.2e6 on this bar) and each of the n
+    steps adds β·κ(J): ~6e-7 of the deflection. Nonlinear: Newton's static state is within
+    (its tolerance + the residual floor)/λ_min(K) of the equilibrium, the floor being
+    10 × the strain round-off the analysis reports (reference/analyses/transient.py) or
+    4ε‖K‖∞‖u‖∞; SAFETY for K_T vs K: ~2e-4. A start that is not the equilibrium of the
+    loads at t = 0 (a0 ≠ 0, a time function applied) moves the tip by O(1) of itself."""
     case = bar_case(length=0.3, size=0.015)
     raw = dict(case.raw)
     raw["loads"] = [{"interface": "tip", "force": [0.0, 50.0, 0.0]}]
@@ -323,14 +442,30 @@ def test_static_start_stays_at_rest(nonlinear):
     res = transient.run(model)
     tip = res.histories["tip"][:, :3]
     assert np.abs(tip[0, 1]) > 1e-5
-    assert np.abs(tip - tip[0]).max() < 1e-9 * np.abs(tip[0, 1])
+    s = settings(model, dt=1e-4, t_end=2e-3)
+    lam_max, lam_min = computed_extremes(model.K)
+    if nonlinear:
+        from petsc4py import PETSc
+
+        floor = max(10 * res.summary["internal_force_roundoff"],
+                    4 * EPS * model.K.norm(PETSc.NormType.INFINITY) * np.abs(tip).max())
+        start = SAFETY * (1e-11 * 50.0 + floor) / lam_min / np.abs(tip[0, 1])
+    else:
+        start = solve_bound(lam_max / lam_min)
+    bound = 2 * start + s.n_steps * solve_bound(kappa_step(model, s))
+    assert np.abs(tip - tip[0]).max() <= bound * np.abs(tip[0, 1])
     assert res.summary["initial_factorizations"] >= 1
 
 
 def test_nonlinear_agrees_with_linear_at_small_amplitude(clamped):
     """A 1 N tip load (w/L ~ 1e-5): geometric nonlinearity changes the transverse response
-    by O((w/L)²), so the nonlinear history equals the linear one to 1e-6 of its amplitude
-    (the Newton tolerance); with newton = "keep" the tangent of step 1 serves the run."""
+    by O((w/L)²) = 1e-10, so the nonlinear history equals the linear one to 1e-6 of its
+    amplitude; with newton = "keep" the tangent of step 1 serves the run.
+
+    The 1e-6: Newton stops at rtol = 1e-8 of the step's force scale (~1 N), a state error
+    ≤ 1e-8 N / λ_min(J) = 1e-14 m per step (λ_min(J) = 1.0e6 N/m at Δt = 1e-4) against a
+    1e-5 m amplitude, 5e-8 over the 50 steps; the two runs' round-off, 2n·β·κ(J) with
+    κ(J) = 7.8e3, 1.7e-7. Together 2.2e-7 (seen: 1e-9)."""
     model_lin, *_ = clamped
     raw = dict(model_lin.case.raw)
     raw["loads"] = [{"interface": "tip", "force": [0.0, 1.0, 0.0], "time": "sin(2*pi*200*t)"}]
@@ -399,24 +534,32 @@ def test_bad_prescribed_tables():
 
 
 # ---------------------------------------------------------------- the command, 1 and 2 ranks
+@pytest.mark.roundoff
 def test_example_two_ranks_match_one(tmp_path):
     """`nomo reference examples/reference/transient_cantilever.toml` (coarsened, 150 steps) on 1 and 2
-    ranks: the same tip history to direct-solver round-off (1e-8 relative), fields as XDMF.
+    ranks: the same tip history to direct-solver round-off, fields as XDMF.
     The example's own check (suddenly applied load, damped): the peak tip deflection is
     the static one times the single-mode dynamic load factor 1 + exp(−πζ/√(1−ζ²)) within
     the 3 % the higher modes and the coarse mesh allow."""
     import h5py
+
+    from reference.case import load_case
 
     sets = ["--set", "mesh.size=0.02", "--set", "analysis.t_end=0.15", "--set", "analysis.field_every=50"]
     out1, out2 = tmp_path / "one.h5", tmp_path / "two.h5"
     s1 = run_nomo_json(["reference", EXAMPLE, "-o", out1, *sets], ranks=1)
     s2 = run_nomo_json(["reference", EXAMPLE, "-o", out2, *sets], ranks=2)
     assert s1["factorizations"] == s2["factorizations"] == 1
+    # Each run is within n·β·κ(J) of the exact discrete history (module docstring), κ(J) computed for the
+    # example's step matrix (1.5e6): 2 × 150 × β·κ(J) = 1e-4 of the tip motion (seen: 1e-9, and 1e-8 was
+    # within 10× of it); a partition error (a lost ghost contribution, a load on one rank only) is O(1e-2).
+    model = build_model(load_case(EXAMPLE, {"mesh.size": 0.02, "analysis.t_end": 0.15}), MPI.COMM_WORLD)
+    st = transient.parse_options(model.case.options, model.case.source)
     with h5py.File(out1) as f1, h5py.File(out2) as f2:
         h1, h2 = f1["interfaces/tip/u"][()], f2["interfaces/tip/u"][()]
         assert h1.shape == (151, 3)
         scale = np.abs(h1).max()
-        assert np.abs(h1 - h2).max() < 1e-8 * scale
+        assert np.abs(h1 - h2).max() <= 2 * st.n_steps * solve_bound(kappa_step(model, st)) * scale
     assert s2["field_file"] == str(tmp_path / "two_fields.xdmf")
     assert os.path.isfile(tmp_path / "two_fields.xdmf") and os.path.isfile(tmp_path / "two_fields.h5")
     # Timoshenko static tip deflection of the example (P = 100 N, 20 x 20 mm, L = 1 m, steel).
@@ -458,9 +601,19 @@ field_times = [0.025, 0.05]
 """
 
 
+@pytest.mark.roundoff
 def test_nonlinear_two_ranks_match_one(tmp_path):
     """Nonlinear transient (driven spin-up, a suddenly applied follower load at the tip) on 1 and
-    2 ranks: the same Newton path, the same finite-fit history to 1e-8 relative (measured 1e-15)."""
+    2 ranks: the same Newton path, the same finite-fit history.
+
+    Each step's state is a Newton zero of the computed residual, within (rtol·F + floor)/λ_min
+    of the exact one (F ≲ 1e2 N the step's force scale, floor = 10 × the strain round-off the
+    analysis reports, λ_min ≥ λ_min(K) = EI(βL)⁴/(N L³)), and the steps' errors add: for two
+    runs of n steps, 2n·SAFETY times that, ~5e-8 m against a 28 mm motion; the fit's rotation
+    moves by ‖c_rot‖₁ = 6/h m⁻¹ times it. Seen: 1e-15 relative. Equal iteration counts are no
+    exact claim across partitions: each step stops at rtol, far from its neighbours' residuals
+    (modified Newton reduces the residual ≥ 10× per iteration), while the partitions differ by
+    round-off."""
     import h5py
 
     case = tmp_path / "spin.toml"
@@ -468,10 +621,15 @@ def test_nonlinear_two_ranks_match_one(tmp_path):
     s1 = run_nomo_json(["reference", case, "-o", tmp_path / "one.h5"], ranks=1)
     s2 = run_nomo_json(["reference", case, "-o", tmp_path / "two.h5"], ranks=2)
     assert s1["newton_iterations"] == s2["newton_iterations"]
+    E, h, L = 210e9, 0.02, 0.2
+    n_nodes, _ = bar_nodes(L, h, h, 0.01, 1)
+    lam_min = E * h**4 / 12 * CANTILEVER**4 / (n_nodes * L**3)
+    floor = 10 * max(s1["internal_force_roundoff"], s2["internal_force_roundoff"])
+    du = 2 * 10 * SAFETY * (1e-8 * 1e2 + floor) / lam_min          # 2 runs × 10 steps
     with h5py.File(tmp_path / "one.h5") as f1, h5py.File(tmp_path / "two.h5") as f2:
-        for key in ("u", "rot"):
+        for key, bound in (("u", du), ("rot", 6 / h * du)):
             h1, h2 = f1[f"interfaces/tip/{key}"][()], f2[f"interfaces/tip/{key}"][()]
-            assert np.abs(h1 - h2).max() < 1e-8 * np.abs(h1).max()
+            assert np.abs(h1 - h2).max() <= bound, (key, np.abs(h1 - h2).max(), bound)
         # at t = T/4 the clamp has turned by Θ (1/4 − 1/(2π)); the stiff arm's tip follows to ~1e-4
         theta = math.pi / 2 * (0.25 - 1 / (2 * math.pi))
         assert f1["interfaces/tip/rot"][-1, 0] == pytest.approx(theta, rel=1e-3)

@@ -16,18 +16,33 @@ Settings: both on the coarse mesh of the Table 2 tests (mesh.size = d = 19 mm, P
 scene's body reduced on it with --body-set mesh.size), t_end = 0.5 s (the start transient and
 the first load peak), the same step Δt = 0.5 ms for both integrators, outputs at every step.
 
-Measured (Debian 12, 1 rank): max |Δu| / max |u| = 5.5e-6 for z, 3.8e-6 for x, 1.1e-5 for y (each
-over its own peak). That is what remains of the model difference in the linear range: model F's
-truncation (the quasi-static response at 1 Hz is reproduced to ~1e-5, the frm modes carry the
-local deformation) and the two schemes' time discretisation at the same step. The step matters:
-with the reference at 2 ms and the scene at 1 ms the difference is 3.3e-3 (the Newmark period
-error (ωΔt)²/12 on the start transient); sampling the scene at 1 ms and interpolating adds 1e-4 by
+What remains of the model difference in the linear range, as a fraction of the peak:
+
+* the two schemes' time discretisation at the same step h. Generalised-α (ρ∞ = 0.9, the scene's
+  default) and Newmark's average acceleration have the relative frequency errors −c (ωh)² with
+  c = 0.08437 and 1/12 = 0.08333 (from their amplification matrices; GA's numerical damping,
+  7e-5 (ωh)³, is negligible): Δc = 1.0e-3. The 1 Hz forced response is quasi-static and the same
+  in both; the difference sits in the start transient. A sine load from rest excites each mode
+  with Ω/ω of its static share, decaying as e^(−ζωt) with ζ = βω/2; the phase difference
+  Δc (ωh)² ωt makes the two differ by at most (Ω/ω)·Δc (ωh)²·max_t ωt e^(−ζωt) = 2 Ω Δc h² / (e β)
+  of the static share, the same for every mode: 3.8e-6 for h = 0.5 ms, Ω = 2π rad/s,
+  β = 3.183e-4 s. At the driving point (z) the static shares are positive and add up to 1: 3.8e-6;
+  x and y (cross responses, shares of both signs) are larger relative to their own smaller peaks.
+* model F's truncation: with all 12 frm the static translation of p20 is reproduced to < 1e-5
+  (the body file's notes, measured on an earlier geometry);
+* the frame's finite rotation at 0.01 N: 25 % at 1000 N, first order in the load: 2.5e-6.
+
+About 1.6e-5 for z in all; the tolerance 5e-5 is 3x that. Measured (Debian 12, 1 rank):
+max |Δu| / max |u| = 5.5e-6 for z, 3.8e-6 for x, 1.1e-5 for y (each over its own peak), in line
+with the estimate. The step matters: with the reference at 2 ms and the scene at 1 ms the
+difference is 3.3e-3 (the Newmark period error (ωh)²/12 on the start transient, no longer
+cancelled by the other scheme's); sampling the scene at 1 ms and interpolating adds 1e-4 by
 itself. On the default mesh at the files' own equal step (1 ms, 2 s) it is 1.6e-5 (z).
-Tolerance 5e-5: 4.5x the largest measured component (y), 9x for z; it still separates every
-modelling mismatch found while setting this up (the undamped scene against the 2 %-Rayleigh
-reference: 4.3e-2; the load's sign: 2; 1 N instead of 0.01 N, i.e. the frame's finite rotation
-entering: 2e-4) and model F with 4 em + 3 frm instead of 12 frm (~2e-2 statically, the body
-file's notes). Run time: ~17 s (reduction and scene ~5 s, reference ~12 s).
+The tolerance still separates every modelling mismatch found while setting this up (the undamped
+scene against the 2 %-Rayleigh reference: 4.3e-2; the load's sign: 2; 1 N instead of 0.01 N,
+i.e. the frame's finite rotation entering: 2e-4) and model F with 4 em + 3 frm instead of 12 frm
+(~2e-2 statically, the body file's notes). Run time: ~17 s (reduction and scene ~5 s, reference
+~12 s).
 """
 from __future__ import annotations
 
@@ -36,6 +51,7 @@ import os
 import numpy as np
 
 from tests.conftest import ROOT, run_nomo, run_nomo_json
+from tests.tolerances import gamma
 
 SCENE = os.path.join(ROOT, "scenes", "library", "antiroll_bar_lc4.toml")
 CASE = os.path.join(ROOT, "examples", "reference", "antiroll_bar_lc4.toml")
@@ -44,7 +60,7 @@ REFERENCE_AMPLITUDE = 1000.0
 DT = 5e-4                   # s: both integrators' step
 T_END = 0.5                 # s
 MESH_SIZE = 0.019           # m: the rod's diameter (the Table 2 tests' coarse mesh)
-TOLERANCE = 5e-5            # peak-normalised max difference (measured 5.5e-6 for z, 1.1e-5 for y)
+TOLERANCE = 5e-5            # peak-normalised max difference (estimate 1.6e-5 for z, see above)
 
 
 def small_amplitude_scene(tmp_path) -> str:
@@ -78,7 +94,10 @@ def test_p20_history_matches_the_nodal_reference(tmp_path):
     with h5py.File(tmp_path / "ref.h5") as f:
         tr = f["steps/time"][()]
         nodal = f["interfaces/p20/u"][()]
-    assert abs(ts[-1] - T_END) < 1e-9 and abs(tr[-1] - T_END) < 1e-9
+    # both reach t_end on their grid: n·dt or n sums of dt, within γ_(n+2)·t_end (n = 1000 steps);
+    # stopping a step early is 5e-4 s off
+    grid = gamma(round(T_END / DT) + 2) * T_END
+    assert abs(ts[-1] - T_END) <= grid and abs(tr[-1] - T_END) <= grid
     sim = np.column_stack([np.interp(tr, ts, sim[:, k]) for k in range(3)])   # same grid: exact where equal
 
     # the load peak is a quasi-static response of ~0.1 m (1 Hz, far below the 31 Hz first mode)

@@ -11,6 +11,7 @@
 #   NOMO_PORTABILITY_KERNELS  kernels to try (default "Haswell Zen SkylakeX Sandybridge Nehalem");
 #                             those this processor cannot run are left out and reported
 #   NOMO_PORTABILITY_THREADS  BLAS thread counts (default "1 2")
+#   TEST_JOBS                 pytest workers per run (default: the number of cores)
 #   PYTEST_ARGS               extra pytest arguments (e.g. "-x")
 # Exit code: 0 if every combination passed, 1 otherwise.
 set -uo pipefail
@@ -21,6 +22,10 @@ if [[ -z $PY ]]; then
 fi
 KERNELS=${NOMO_PORTABILITY_KERNELS:-"Haswell Zen SkylakeX Sandybridge Nehalem"}
 THREADS=${NOMO_PORTABILITY_THREADS:-"1 2"}
+# pytest workers per run, as `make test` (TEST_JOBS=1: serial; needs pytest-xdist otherwise).
+JOBS=${TEST_JOBS:-$(nproc)}
+XDIST=()
+if (( JOBS > 1 )) && "$PY" -c "import xdist" 2>/dev/null; then XDIST=(-n "$JOBS" --dist loadfile); fi
 
 flags=" $(grep -m1 '^flags' /proc/cpuinfo | cut -d: -f2) "
 has() { local f; for f in "$@"; do [[ $flags == *" $f "* ]] || return 1; done; }
@@ -52,7 +57,7 @@ for k in "${run_kernels[@]}"; do
         t0=$EPOCHREALTIME
         # shellcheck disable=SC2086
         OPENBLAS_CORETYPE=$k OPENBLAS_NUM_THREADS=$t OMP_NUM_THREADS=$t \
-            "$PY" -m pytest -p no:cacheprovider -q -m "roundoff and not slow" ${PYTEST_ARGS:-} >"$log" 2>&1
+            "$PY" -m pytest -p no:cacheprovider -q -m "roundoff and not slow" "${XDIST[@]}" ${PYTEST_ARGS:-} >"$log" 2>&1
         rc=$?
         dt=$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.0f", b - a }')
         last=$(grep -E '^nomo tests ' "$log" | tail -n1)

@@ -13,6 +13,7 @@ from meshes.errors import InputError
 from reduction.body_file import parse_body_file
 from reduction.modal_data import (OPTIONAL, REQUIRED, SCHEMA, ModalData, read_modal_data, write_modal_data)
 from reduction.reduce_body import reduce_body
+from tests.tolerances import EPS, gamma
 
 pytestmark = pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="the file is written by one rank")
 
@@ -89,6 +90,7 @@ def reduced():
     return reduce_body(parse_body_file(raw, source="bar.toml", text="# the body file\n"), command_line="nomo test")
 
 
+@pytest.mark.roundoff
 def test_pipeline_output_round_trips_and_documents_itself(reduced, tmp_path):
     path = str(tmp_path / "bar.h5")
     write_modal_data(path, reduced.data)
@@ -108,11 +110,17 @@ def test_pipeline_output_round_trips_and_documents_itself(reduced, tmp_path):
     # translations Bᵀφ at the tip equal the patch-weighted mean of the stored shape rows (end1 at z = 0.3).
     shapes = back["/modes/shapes"].reshape(n, 3, 6)
     nodes, w = back["/interfaces/tip/nodes"], back["/interfaces/tip/weights"]
-    assert np.allclose(back["/mesh/node_coordinates"][nodes, 2], 0.3)
+    # On the plane z = 0.3 up to the rounding of the node coordinates (a convex combination of a cell's
+    # corners: a few ε of 0.3), not to the default atol 1e-8 m.
+    assert np.allclose(back["/mesh/node_coordinates"][nodes, 2], 0.3, rtol=0, atol=gamma(16) * 0.3)
     mean = np.einsum("k,kcj->cj", w, shapes[nodes])
-    assert np.allclose(mean, back["/interfaces/tip/motion"][:3], rtol=0, atol=1e-12 * np.abs(shapes).max())
-    # Rayleigh damping as stated: D = β K.
-    assert np.allclose(back["/reduced/damping"], 1e-5 * back["/reduced/stiffness"], rtol=1e-14)
+    # Both are Σ_k w_k φ_k over the patch (Bᵀφ's translation rows are ∫N_k dA/A, the weights the same
+    # integrals divided after assembly): sums of 3·n_patch nonzero terms of a quadrature of <= 4 facets ×
+    # 25 points, with Σ_k |w_k| = 1 (the Q2 face weights are positive): γ_n·max|φ| each.
+    n = 3 * len(nodes) + 4 * 25 + 10
+    assert np.allclose(mean, back["/interfaces/tip/motion"][:3], rtol=0, atol=2 * gamma(n) * np.abs(shapes).max())
+    # Rayleigh damping as stated: D = β K — one rounded product per entry (α = 0 adds nothing).
+    assert np.allclose(back["/reduced/damping"], 1e-5 * back["/reduced/stiffness"], rtol=EPS, atol=0)
 
 
 def _rewrite(src, dst, edit):

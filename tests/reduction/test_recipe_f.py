@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from reduction.eigenmodes import eigenmodes
+from reduction.frm import frequency_response_modes
 from reduction.quality import reduced_response
 from reduction.recipe_f import recipe_f
 from reduction.selection import interface_points, participation_factors, select_by_participation
@@ -27,6 +28,7 @@ from reference.case import load_case
 from reference.model import build_model
 from tests.conftest import ROOT
 from tests.reduction.bodies import bar
+from tests.tolerances import SAFETY, gamma
 
 F_A_HZ = 100.0        # upper frequency of interest: eigenmodes to 200 Hz, frm kept to 600 Hz
 
@@ -83,9 +85,13 @@ def test_model_f_reproduces_the_nodal_static_solution_at_point_20(lc3):
     print("pf-selected eigenmodes:", [g for g in pf15.generators if g.startswith("eigen")])
 
     assert n_elastic <= 20
+    # Modelling tolerance, not round-off: model F's truncation error at point 20 (its 11 elastic modes),
+    # deterministic — the same on every processor. 2 % is an accuracy target for the recipe; a mode
+    # set's truncation error has no closed form on this geometry, so it is not derived here.
     assert eu_f < 0.02 and er_f < 0.02, (eu_f, er_f)
 
 
+@pytest.mark.roundoff
 def test_recipe_reports_every_choice():
     b = bar()
     loads = unit_loads(b.interfaces)
@@ -96,7 +102,7 @@ def test_recipe_reports_every_choice():
                            "deselect by frequency", "deselect by modal contribution", "result"]
     e = steps["eigenmodes"]
     assert all(f <= 2 * f_a for f in e["frequencies_hz"]) and e["selected"] >= 1 and e["rigid"] == 6
-    assert steps["frequency-response modes"]["omega0_hz"] == pytest.approx(e["first_hz"] / 2)
+    assert steps["frequency-response modes"]["omega0_hz"] == pytest.approx(e["first_hz"] / 2, rel=gamma(4), abs=0)
     fr = res.modes.of_kind("frm").frequencies_hz
     assert np.all(fr <= 6 * f_a)
     dropped = [d for d in res.dropped if "above" in d.reason]
@@ -109,10 +115,31 @@ def test_recipe_reports_every_choice():
     assert len(no_rigid.modes) == len(res.modes) - 6 + steps["deselect by modal contribution"]["dropped"]
 
 
+@pytest.mark.roundoff
 def test_recipe_on_a_supported_body_keeps_the_supports():
     b = bar()
     C = b.interfaces["end0"].columns
-    res = recipe_f(b.K, b.M, unit_loads({"end1": b.interfaces["end1"]}), 300.0, free=False, constraints=C)
+    loads = unit_loads({"end1": b.interfaces["end1"]})
+    res = recipe_f(b.K, b.M, loads, 300.0, free=False, constraints=C)
     assert "rigid" not in res.modes.kinds and "frm" in res.modes.kinds
+    # Round-off: each constrained solve's Schur step leaves c_iᵀu at the rounding of its own products,
+    # γ_N|c_i|ᵀ(|y| + |Z||λ|) with y ≈ u: SAFETY·γ_N‖c_i‖‖u‖ (no κ). Gram–Schmidt divides a vector's
+    # remainder by its share ρ outside the vectors before it and re-diagonalisation mixes <= m of them:
+    # √m/ρ_min more. ρ of the frm (down to 3e-3: a tip force is mostly the first mode) is recomputed
+    # from the recipe's own eigenmodes and ω₀. ~1e-8 of ‖c‖‖v‖, where a penalty leaves ~1e-6.
+    steps = {s.name: s.detail for s in res.steps}
+    em = eigenmodes(b.K, b.M, steps["eigenmodes"]["selected"], free=False, constraints=C)
+    fr = frequency_response_modes(b.K, b.M, loads, free=False, constraints=C,
+                                  omega0=steps["frequency-response modes"]["omega0_hz"])
+    mv = b.M.createVecLeft()
+    rho = []
+    for u in fr.vectors:
+        b.M.mult(u, mv)
+        c = em.dot(mv) / np.sqrt(u.dot(mv))
+        rho.append(np.sqrt(max(1.0 - c @ c, 0.0)))
+    n, m = b.K.getSize()[0], len(res.modes)
+    cn = np.array([c.norm() for c in C])
     for v in res.modes.vectors:
-        assert np.abs(b.interfaces["end0"].motion(v)).max() < 1e-10 * v.norm()
+        bound = SAFETY * gamma(n + 7) * cn * v.norm() * np.sqrt(m) / min(rho)
+        got = np.abs(b.interfaces["end0"].motion(v))
+        assert np.all(got <= bound), (got / bound).max()

@@ -1,9 +1,11 @@
 """Symmetric block storage for the eigen solve: the same operator, the same eigenpairs.
 
 Body: the steel bar of tests/reduction/bodies.py (6,405 DOFs). Products of the SBAIJ copy equal
-the AIJ matrix's to round-off (1e-14 relative: the same sums in another order); the eigen solve on
-the copies gives the AIJ solve's frequencies to 1e-10 (both converge to tol 1e-10 in the residual,
-eigenvalue errors ~ residual²).
+the AIJ matrix's to round-off: the same k <= 375 terms a row summed in another order, so each side
+is within γ_k·(|A||x|)_i of the exact product and ‖Ax − Sx‖ <= 2γ_k‖A‖_∞‖x‖ (‖|A|‖₂ <= ‖A‖_∞ for
+symmetric A) — a dropped triangle or block is off by ‖Ax‖ itself. The eigen solve on the copies
+gives the AIJ solve's frequencies to the eigenvalues' round-off eig_bound(ω_max², ω²) (both
+converge to tol 1e-10 in the residual, which enters the eigenvalues squared).
 """
 from __future__ import annotations
 
@@ -18,6 +20,8 @@ from reduction.eigenmodes import rigid_body_modes
 from reduction.symmetric_storage import symmetric_copy
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
+from tests.reduction.scales import omega_max_sq, row_terms
+from tests.tolerances import eig_bound, gamma
 
 
 @pytest.fixture(scope="module")
@@ -25,6 +29,7 @@ def body():
     return bar()
 
 
+@pytest.mark.roundoff
 def test_products_equal_and_block_size_kept(body):
     for A in (body.K, body.M):
         S = symmetric_copy(A)
@@ -35,15 +40,21 @@ def test_products_equal_and_block_size_kept(body):
         A.mult(x, y)
         S.mult(x, z)
         z.axpy(-1.0, y)
-        assert z.norm() < 1e-14 * y.norm()
+        bound = 2 * gamma(row_terms(A) + 1) * A.norm(PETSc.NormType.INFINITY) * x.norm()
+        assert z.norm() <= bound, (z.norm() / bound, z.norm() / y.norm())
         S.destroy()
 
 
+@pytest.mark.roundoff
 def test_eigen_solve_same_frequencies_in_both_storages(body):
     rig = rigid_body_modes(body.M, body.coords, K=body.K)
     f = [solve_eigen(body.K, body.M, 6, deflation=rig.vectors, storage=s).frequencies_hz for s in ("aij", "sbaij")]
     print("aij vs sbaij:", np.abs(f[1] / f[0] - 1).max())
-    assert np.abs(f[1] / f[0] - 1).max() < 1e-10
+    # Each within eig_bound(ω_max², ω²) of the exact eigenvalue, a frequency half of it: ~1e-7 for the
+    # lowest mode (ω_max²/ω₁² = 7e5); an SBAIJ copy that were not the same operator moves them by far more.
+    w2 = (2 * np.pi * f[0]) ** 2
+    bound = eig_bound(omega_max_sq(body.K, body.M), w2)
+    assert np.all(np.abs(f[1] / f[0] - 1) <= bound), (np.abs(f[1] / f[0] - 1), bound)
 
 
 def test_wrong_inputs_named(body):
@@ -59,20 +70,25 @@ from mpi4py import MPI
 from petsc4py import PETSc
 from reduction.symmetric_storage import symmetric_copy
 from tests.reduction.bodies import bar
+from tests.reduction.scales import row_terms
+from tests.tolerances import gamma
 b = bar()
 S = symmetric_copy(b.K)
 x = b.K.createVecRight(); x.set(1.0); r0, r1 = x.getOwnershipRange()
 x.setValues(range(r0, r1), [1.0 + 1e-3 * i for i in range(r0, r1)]); x.assemble()
 y, z = b.K.createVecLeft(), b.K.createVecLeft()
 b.K.mult(x, y); S.mult(x, z); z.axpy(-1.0, y)
-err = z.norm() / y.norm()
+err = z.norm() / (2 * gamma(row_terms(b.K) + 1) * b.K.norm(PETSc.NormType.INFINITY) * x.norm())
 if MPI.COMM_WORLD.rank == 0:
     print("RESULT", err, S.getType())
 """
 
 
 @pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="runs its own 2-rank job")
+@pytest.mark.roundoff
 def test_two_ranks_same_products():
     out = run_python(SNIPPET, ranks=2).stdout
     line = [s for s in out.splitlines() if s.startswith("RESULT")][-1].split()
-    assert line[2] == "mpisbaij" and float(line[1]) < 1e-14, line
+    # RESULT: ‖Kx − Sx‖ over its round-off bound 2γ_k‖K‖_∞‖x‖ (module text; the ranks' parts of a row are
+    # still k terms).
+    assert line[2] == "mpisbaij" and float(line[1]) <= 1.0, line

@@ -41,7 +41,7 @@ from reference.geometric_stiffness import GeometricStiffness
 from reference.model import build_model
 from tests.conftest import run_python
 from tests.reference.conditioning import BOTH_ENDS, computed_kappa
-from tests.tolerances import SAFETY, gamma, solve_bound, sum_bound
+from tests.tolerances import SAFETY, cond, gamma, solve_bound, sum_bound
 
 E, RHO, H, L = 210e9, 7850.0, 0.02, 1.0
 A = H * H
@@ -106,13 +106,20 @@ def test_relieved_loads_are_self_equilibrated(free):
         raw = solver.resultant(f)
         res = np.abs(solver.resultant(solver.relieved(f)))
         # Exact in exact arithmetic: Rᵀ(f − MR c) = Rᵀf − (RᵀMR) c = 0 with c = (RᵀMR)⁻¹Rᵀf, RᵀMR formed
-        # from the same MR. Round-off: three sums of n terms — the axpys forming f − MR c, the dots of
-        # Rᵀ with it, and the residual of RᵀMR c (its entries are sums of |r||MR|) — each within
-        # γ_n·Σ_i |R_ji| (|f_i| + Σ_k |c_k||MR_ki|) (Higham §3.1); 3 of those bound every order of summation.
-        # ~1e-12 of the load's own scale, while a relief with the wrong M or R leaves O(|Rᵀf|).
+        # from the same MR. Round-off, two parts:
+        # * three sums of n terms — the axpys forming f − MR c, the dots of Rᵀ with it, and the residual
+        #   of RᵀMR c (its entries are sums of |r||MR|) — each within γ_n·Σ_i |R_ji| (|f_i| + Σ_k |c_k||MR_ki|)
+        #   (Higham §3.1); 3 of those bound every order of summation;
+        # * the error δc of the 6 × 6 solve for c, normwise ‖δc‖∞ ≤ (1e3 ε)·κ(RᵀMR)·‖c‖∞ (Higham §7.1), which
+        #   reaches component j as Σ_k |RᵀMR|_jk |δc_k|. It is what a component whose own scale is ~0 sees:
+        #   under OpenBLAS's Nehalem kernel with 2 threads the a_y case's z resultant was 4e-32 against a
+        #   per-component γ_n bound of 3e-42, the other components' round-off mixed in by the solve.
+        # Together ~1e-12 of the load's own scale, while a relief with the wrong M or R leaves O(|Rᵀf|).
         c = np.linalg.solve(solver.RtMR, R @ f.getArray())
         scale = np.abs(R) @ (np.abs(f.getArray()) + np.abs(c) @ np.abs(MR))
-        assert np.all(res <= 3 * sum_bound(n, scale)), (case.name, res, 3 * sum_bound(n, scale), raw)
+        dc = solve_bound(cond(solver.RtMR), np.abs(c).max())
+        bound = 3 * sum_bound(n, scale) + np.abs(solver.RtMR) @ np.full(6, dc)
+        assert np.all(res <= bound), (case.name, res, bound, raw)
 
 
 @pytest.mark.roundoff

@@ -18,7 +18,7 @@ PYTEST_ARGS ?=
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 XDIST := $(if $(filter-out 0 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile,)
 
-.PHONY: all setup deb venv demo test test-mpi test-slow test-portability bench clean
+.PHONY: all setup deb venv demo test test-mpi test-slow test-portability lint bench clean
 
 all: test
 
@@ -36,7 +36,7 @@ deb:
 
 # A virtual environment on /usr/bin/python3 that sees Debian's packages,
 # with nomo installed in editable mode (re-installed when pyproject.toml changes).
-venv: $(VENV)/.nomo-installed $(VENV)/.exudyn-tried
+venv: $(VENV)/.nomo-installed $(VENV)/.exudyn-tried $(VENV)/.dev-installed
 
 $(VENV)/.nomo-installed: pyproject.toml | deb
 	@[ -x $(PY) ] || { echo "nomo setup: creating $(VENV)"; /usr/bin/python3 -m venv --system-site-packages $(VENV); }
@@ -49,6 +49,13 @@ $(VENV)/.nomo-installed: pyproject.toml | deb
 $(VENV)/.exudyn-tried: | $(VENV)/.nomo-installed
 	@$(PY) -c "import exudyn" 2>/dev/null || $(PY) -m pip install -q --disable-pip-version-check \
 	    --timeout 20 --retries 1 exudyn || echo "nomo setup: exudyn not installed (optional: its tests skip)"
+	@touch $@
+
+# The development tools (pyproject's `dev` extra: ruff, pinned), from PyPI.
+DEV_REQS := $(shell sed -n 's/^dev = \[\(.*\)\]/\1/p' pyproject.toml | tr -d '",')
+$(VENV)/.dev-installed: pyproject.toml | $(VENV)/.nomo-installed
+	@$(PY) -m pip install -q --disable-pip-version-check --timeout 20 --retries 1 $(DEV_REQS) \
+	    || echo "nomo setup: $(DEV_REQS) not installed (PyPI unreachable?): make lint needs it"
 	@touch $@
 
 demo: setup
@@ -69,6 +76,11 @@ test-mpi: setup
 # The round-off-level tests under several OpenBLAS kernels and 1 and 2 BLAS threads (docs/ci.md).
 test-portability: setup
 	bash .ci/portability.sh $(PY)
+
+# ruff over the whole tree (configuration: pyproject.toml [tool.ruff]).
+lint: setup
+	@$(PY) -m ruff --version >/dev/null 2>&1 || { echo "make lint: ruff is not installed in $(VENV) (pip install $(DEV_REQS))"; exit 2; }
+	$(PY) -m ruff check .
 
 bench: setup
 	$(PY) bench/run_all.py

@@ -54,8 +54,8 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
-import subprocess
 import platform
+import subprocess
 import sys
 import time
 
@@ -259,8 +259,8 @@ class ExudynChain:
     """The chain built in Exudyn from the model (FEMinterface -> ObjectFFRFreducedOrderInterface)."""
 
     def __init__(self, exu, model: PanelModel, n_panels: int):
-        from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
         import exudyn.itemInterface as eii
+        from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
 
         self.exu, self.model, self.n = exu, model, n_panels
         if hasattr(model, "lat"):
@@ -483,8 +483,8 @@ def main(argv=None) -> int:
             rows.append(row)
 
     print()
-    print(f"| panels × modes | ours Δt (s) | ours s/s | ours ms/step @1e-3 | Exudyn Δt (s) | Exudyn s/s | "
-          f"Exudyn ms/step @1e-3 | s/s ratio | ours vs Exudyn (rad / % peak) |")
+    print("| panels × modes | ours Δt (s) | ours s/s | ours ms/step @1e-3 | Exudyn Δt (s) | Exudyn s/s | "
+          "Exudyn ms/step @1e-3 | s/s ratio | ours vs Exudyn (rad / % peak) |")
     print("|---|---|---|---|---|---|---|---|---|")
 
     def f(v, fmt):

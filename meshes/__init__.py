@@ -7,7 +7,7 @@ generated mesh with one physical volume per material (named after the
 material in :mod:`reference.materials`) and one named physical surface per
 interface patch. This package knows gmsh only.
 """
-from meshes.errors import InputError, MeshError, NomoError
+from core.errors import InputError, MeshError, NomoError
 from meshes.options import MeshOptions
 
 __all__ = ["InputError", "MeshError", "MeshOptions", "NomoError"]

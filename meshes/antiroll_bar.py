@@ -62,7 +62,7 @@ from dataclasses import dataclass
 import gmsh
 import numpy as np
 
-from meshes.errors import InputError, MeshError
+from core.errors import InputError, MeshError
 from meshes.gmsh_tools import add_physical, generate, set_global_size
 from meshes.options import MeshOptions
 

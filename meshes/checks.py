@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import gmsh
 import numpy as np
 
-from meshes.errors import InputError, MeshError
+from core.errors import InputError, MeshError
 
 QUALITY_MEASURE = "scaled Jacobian"
 DEFAULT_MIN_QUALITY = 1e-3

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import gmsh
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 from meshes.options import MeshOptions
 
 

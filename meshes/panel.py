@@ -54,7 +54,7 @@ from dataclasses import asdict, dataclass, fields
 
 import gmsh
 
-from meshes.errors import InputError, MeshError
+from core.errors import InputError, MeshError
 from meshes.gmsh_tools import (
     Patch,
     add_physical,

@@ -35,7 +35,7 @@ import re
 
 import gmsh
 
-from meshes.errors import InputError
+from core.errors import InputError
 from meshes.gmsh_tools import add_physical, entities_in_box, generate, set_global_size
 from meshes.options import MeshOptions
 

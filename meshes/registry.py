@@ -20,8 +20,9 @@ from types import ModuleType
 
 import gmsh
 
+from core.errors import InputError
+from core.files import atomic_file
 from meshes.checks import MeshReport, check_model
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 
 MSH_FORMAT = 4.1  # read by gmsh 4.8 and 4.13, and by DOLFINx through gmsh
@@ -191,18 +192,13 @@ def write_mesh(name: str, options: MeshOptions, params: dict | None, path: str |
     defaults = builder.defaults
     # A builder with a `material` dimension names its (single) physical volume after it.
     volumes = [checked.get("material", defaults["material"])] if "material" in defaults else []
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.msh")
-    try:
+    with atomic_file(path, prefix=f".{path.stem}.") as tmp:
         with gmsh_session():
             builder.builder(options, **checked)
             report = check_model(required_volumes=volumes, required_surfaces=interfaces)
             gmsh.option.setNumber("Mesh.MshFileVersion", MSH_FORMAT)
             gmsh.option.setNumber("Mesh.SaveAll", 0)  # only the physical groups (checked: they hold every cell)
-            gmsh.write(str(tmp))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+            gmsh.write(tmp)
     return report
 
 

@@ -10,15 +10,23 @@
 The equations and the code names: docs/multibody.md.
 """
 from multibody.bodies import Body, Ground, Marker, MarkerDef, flexible_body, rigid_body
-from multibody.events import Event
 from multibody.cables import CableLoop
+from multibody.events import Event
 from multibody.forces import ConstantTorque, ForceElement, MarkerLoad, RotationalSpringDamper, SpringDamper
 from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia
 from multibody.integrator import GeneralizedAlpha, generalized_alpha_parameters
+from multibody.joints import (
+                              FixedJoint,
+                              InlineJoint,
+                              Joint,
+                              PinnedRevoluteJoint,
+                              PointJoint,
+                              PrismaticJoint,
+                              RevoluteJoint,
+                              SphericalJoint,
+)
 from multibody.latches import Latch
-from multibody.joints import (FixedJoint, InlineJoint, Joint, PinnedRevoluteJoint, PointJoint, PrismaticJoint,
-                              RevoluteJoint, SphericalJoint)
 from multibody.monitor import ValidityMonitor, ValidityWarning
 from multibody.motors import JointMotor
 from multibody.pulley_loops import PulleyLoop

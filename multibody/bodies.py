@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody.geometric_stiffness import GeometricStiffening
 from multibody.inertia import BodyInertia, select_modes
 

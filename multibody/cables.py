@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody.bodies import Marker
 
 

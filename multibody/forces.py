@@ -27,7 +27,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 @runtime_checkable

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 _COMPONENTS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 _AXES = "xyz"

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 @dataclass(frozen=True)

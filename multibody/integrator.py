@@ -44,12 +44,11 @@ import time
 import numpy as np
 from scipy.linalg import lapack
 
-from meshes.errors import ConvergenceError, InputError, NumericalError
+from core.errors import ConvergenceError, InputError, NumericalError
 from multibody.events import locate
 from multibody.monitor import ValidityMonitor
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
-
 
 # Contraction of a fresh matrix's iteration above which it is rebuilt at the current iterate (full Newton).
 FULL_NEWTON_CONTRACTION = 0.25

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody.bodies import Marker
 from multibody.rotations import cross, frame_with_axis
 

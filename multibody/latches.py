@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody.events import Event
 from multibody.forces import RotationalSpringDamper
 from multibody.joints import RevoluteJoint

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody.joints import Joint, RevoluteJoint
 
 PROFILES = ("smooth_step", "ramp")

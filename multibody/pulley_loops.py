@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 class PulleyLoop:

@@ -22,7 +22,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from meshes.errors import ConvergenceError, InputError
+from core.errors import ConvergenceError, InputError
 from multibody.bodies import Body, Ground, Marker
 from multibody.dynamics import BodyGroup
 from multibody.joints import Joint

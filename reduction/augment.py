@@ -28,7 +28,7 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reduction.modeset import Dropped, ModeSet
 from reduction.orthogonalise import CHECK_TOL, DEPENDENCE_TOL, gram, multi_dot, orthonormality_errors
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 
 METHODS = ("matsolve", "loop")
 DEFAULT_METHOD = "matsolve"

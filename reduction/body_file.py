@@ -25,14 +25,16 @@ docs/body-files.md.
 """
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field
 
-from meshes.errors import InputError
-from reference.input_checks import boolean as _bool, known_keys as _known, number as _number, set_dotted as _set_dotted
-from reference.input_checks import read_toml
+from core.errors import InputError
 from reference.case import Case, parse_case
+from reference.input_checks import boolean as _bool
+from reference.input_checks import known_keys as _known
+from reference.input_checks import number as _number
+from reference.input_checks import read_toml
+from reference.input_checks import set_dotted as _set_dotted
 
 FRAMES = ("buckens", "clamped")
 CARRIES = ("forces", "forces+moments")

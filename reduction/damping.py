@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import eigh
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 
 
 def reduced_damping(Mr: np.ndarray, Kr: np.ndarray, kind: str = "none", *, alpha: float = 0.0, beta: float = 0.0,

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.modeset import Dropped, ModeSet
 
 DEFAULT_DAMPING = 0.02

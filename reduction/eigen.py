@@ -19,7 +19,7 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from meshes.errors import ConvergenceError, InputError, NumericalError
+from core.errors import ConvergenceError, InputError, NumericalError
 
 DEFAULT_OPTIONS: dict[str, object] = {
     "eps_type": "krylovschur",

@@ -32,7 +32,7 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from meshes.errors import ConvergenceError, InputError, NumericalError
+from core.errors import ConvergenceError, InputError, NumericalError
 from reduction.eigen import DEFAULT_OPTIONS, DEFAULT_SHIFT, RESIDUAL_LIMIT, RIGID_FREQUENCY_HZ, solve_eigen
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs

@@ -36,12 +36,12 @@ Exudyn computes itself from the same M), so the npz is consistent with M.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 
-from meshes.errors import InputError
-from reduction.modal_data import SCHEMA, ModalData, _publish
+from core.errors import InputError
+from core.files import atomic_file
+from reduction.modal_data import SCHEMA, ModalData
 
 FILE_VERSION = 1
 RIGID_NODE_TYPE = "NodeType.RotationEulerParameters"
@@ -103,13 +103,6 @@ def write_exudyn_npz(data: ModalData, path: str) -> str:
         raise InputError(f"Exudyn output '{path}': the file name must end in .npz (Exudyn picks the format "
                          "from the extension)")
     fields = exudyn_fields(data)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".nomo-exudyn-", suffix=".npz", dir=folder)
-    os.close(fd)
-    try:
+    with atomic_file(path, prefix=".nomo-exudyn-") as tmp:
         np.savez(tmp, **fields)
-        _publish(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.block_solve import DEFAULT_METHOD
 from reduction.eigenmodes import eigenmodes
 from reduction.modeset import ModeSet

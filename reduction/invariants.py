@@ -42,8 +42,13 @@ from petsc4py import PETSc
 
 from reduction.modeset import ModeSet
 from reference.elasticity import ElasticBody
-from reference.inertia_forms import (SYMMETRIC_PAIRS, inertia_first_order_functionals, rigid_inertia,
-                                     rotation_functionals, translation_functionals)
+from reference.inertia_forms import (
+    SYMMETRIC_PAIRS,
+    inertia_first_order_functionals,
+    rigid_inertia,
+    rotation_functionals,
+    translation_functionals,
+)
 
 
 @dataclass(frozen=True)

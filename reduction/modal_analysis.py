@@ -3,13 +3,12 @@ rigid-body modes, solve, and report. This is what `nomo modes` runs.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import MeshError
+from core.errors import MeshError
 from reduction.eigen import RIGID_FREQUENCY_HZ, EigenResult, solve_eigen
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
 from reference.body_mesh import BodyMesh

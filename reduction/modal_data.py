@@ -18,12 +18,12 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
+from core.files import atomic_file
 
 SCHEMA_NAME = "nomo-modal"
 SCHEMA_VERSION = 1
@@ -139,9 +139,7 @@ def write_modal_data(path: str, data: ModalData) -> None:
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise InputError(f"modal data output '{path}': folder '{folder}' does not exist; create it first")
-    fd, tmp = tempfile.mkstemp(prefix=".nomo-modal-", suffix=".h5", dir=folder)
-    os.close(fd)
-    try:
+    with atomic_file(path, prefix=".nomo-modal-", suffix=".h5") as tmp:
         with h5py.File(tmp, "w") as f:
             for p, arr in sorted(data.datasets.items()):
                 arr = np.asarray(arr)
@@ -155,18 +153,6 @@ def write_modal_data(path: str, data: ModalData) -> None:
                 obj = f if group == "/" else (f[group] if group in f else f.require_group(group))
                 for k, v in attrs.items():
                     obj.attrs[k] = _attr_value(group, k, v)
-        _publish(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def _publish(tmp: str, path: str) -> None:
-    """Give the temporary file the permissions of a normally created one (mkstemp makes it 0600), rename it."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
 
 
 def _attr_value(group, key, v):

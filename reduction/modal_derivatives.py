@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.block_solve import DEFAULT_METHOD
 from reduction.modeset import ModeSet
 from reduction.static_modes import inertia_relief_modes, static_modes

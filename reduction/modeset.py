@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 KINDS = ("rigid", "eigen", "frm", "static", "inertia_relief", "modal_derivative")
 

@@ -32,7 +32,7 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reduction.modeset import KINDS, Dropped, ModeSet
 
 DEPENDENCE_TOL = 1e-6

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reduction.block_solve import DEFAULT_METHOD
 from reduction.modeset import ModeSet
 from reduction.orthogonalise import gram, multi_dot

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import ConvergenceError, InputError
+from core.errors import ConvergenceError, InputError
 from reduction.deselection import DEFAULT_DAMPING, deselect_by_contribution, deselect_by_frequency
 from reduction.eigenmodes import eigenmodes
 from reduction.frm import frequency_response_modes

@@ -16,7 +16,6 @@ import dataclasses
 import datetime
 import hashlib
 import json
-import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -24,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.body_file import BodyFile
 from reduction.damping import reduced_damping
 from reduction.invariants import floating_frame_invariants, frame_coupling
@@ -360,7 +359,7 @@ def _second_order(model, modes, inv, ds, at, comm, say):
 
 def _geometric_stiffness(bf, model, modes, ds, at, say):
     try:
-        from reference.unit_geometric_stiffness import interface_loads, inertia_loads, unit_geometric_stiffness
+        from reference.unit_geometric_stiffness import inertia_loads, interface_loads, unit_geometric_stiffness
     except ImportError as exc:
         raise InputError(f"{bf.source}: options.geometric_stiffness = true needs "
                          f"reference/unit_geometric_stiffness.py, which this nomo lacks ({exc}); set it false") from None

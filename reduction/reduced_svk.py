@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 
 _SQ2 = math.sqrt(2.0)
 # Mandel order of the 6 components of a symmetric 3×3 tensor (off-diagonals times √2).

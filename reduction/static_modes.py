@@ -23,16 +23,14 @@ All loads of a call are solved on one factorisation as one block
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reduction.block_solve import DEFAULT_METHOD, solve_block
 from reduction.eigenmodes import rigid_body_modes
 from reduction.modeset import ModeSet
 from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, unit_vectors
 from reference.constraints import determinate_support_dofs as _support_dofs
-
 
 
 def constrained_block_solve(system: ConstrainedSystem, rhs: list, method: str = DEFAULT_METHOD):

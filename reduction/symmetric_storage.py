@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 def symmetric_copy(A: PETSc.Mat) -> PETSc.Mat:

@@ -8,7 +8,7 @@ no moment, so forces only).
 """
 from __future__ import annotations
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference.interfaces import LOAD_COMPONENTS
 
 FORCES = LOAD_COMPONENTS[:3]

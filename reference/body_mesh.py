@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from mpi4py import MPI
 
-from meshes.errors import MeshError, NomoError
+from core.errors import MeshError
+from core.parallel import run_on_root
 from reference import dolfinx_compat as dfx
 
 
@@ -62,19 +63,8 @@ def _physical_names(gmsh) -> tuple[dict[str, int], dict[str, int]]:
 
 
 def _run_on_root(comm, root_work):
-    """Run root_work() on rank 0; broadcast its result or its error to all ranks."""
-    result, error = None, None
-    if comm.rank == 0:
-        try:
-            result = root_work()
-        except NomoError as exc:
-            error = exc
-        except Exception as exc:  # noqa: BLE001 - must reach every rank, re-raised below
-            error = MeshError(f"{type(exc).__name__}: {exc}")
-    result, error = comm.bcast((result, error), root=0)
-    if error is not None:
-        raise error
-    return result
+    """Run root_work() on rank 0; its result or its error (as a MeshError) reaches every rank."""
+    return run_on_root(comm, root_work, error_type=MeshError)
 
 
 def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: bool = True) -> BodyMesh:

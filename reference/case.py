@@ -14,9 +14,10 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 
-from meshes.errors import InputError
-from reference.input_checks import known_keys as _known, set_dotted as _set_dotted
+from core.errors import InputError
 from reference.constraints import Support
+from reference.input_checks import known_keys as _known
+from reference.input_checks import set_dotted as _set_dotted
 from reference.interfaces import COMPONENTS
 from reference.materials import material
 from reference.time_functions import TimeFunction

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reference.interfaces import COMPONENTS, skew
 from reference.linear_solver import DirectSolver
 

@@ -12,7 +12,7 @@ import dolfinx
 import numpy as np
 import ufl
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import BodyMesh
 from reference.materials import LIBRARY, Material, material

@@ -37,7 +37,7 @@ import numpy as np
 import ufl
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.elasticity import ElasticBody, sigma
 

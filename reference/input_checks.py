@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 def set_dotted(raw: dict, key: str, value) -> None:

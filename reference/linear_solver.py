@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
-from meshes.errors import NumericalError
+from core.errors import NumericalError
 
 DEFAULT_OPTIONS = {
     "ksp_type": "preonly",

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -9,11 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import BodyMesh, from_gmsh_model, read_msh
 from reference.case import Case

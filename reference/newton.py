@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 from petsc4py import PETSc
 
-from meshes.errors import ConvergenceError, InputError, NumericalError
+from core.errors import ConvergenceError, InputError, NumericalError
 
 LINE_SEARCHES = ("none", "backtrack", "energy")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dolfinx
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import BodyMesh
 

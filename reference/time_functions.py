@@ -10,7 +10,7 @@ import functools
 import math
 from dataclasses import dataclass
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 _FUNCS = {"sin": math.sin, "cos": math.cos, "exp": math.exp, "sqrt": math.sqrt, "min": min, "max": max,
           "abs": abs, "tanh": math.tanh}

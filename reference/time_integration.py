@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 METHODS = ("newmark", "generalized-alpha")
 

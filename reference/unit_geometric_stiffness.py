@@ -60,13 +60,14 @@ import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
+from core.files import atomic_file
+from core.parallel import run_on_root
 from reference import dolfinx_compat as dfx
 from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.geometric_stiffness import GeometricStiffness
 from reference.interfaces import LOAD_COMPONENTS, skew
 from reference.model import ReferenceModel
-
 
 SCHEMA = "nomo-unit-kgeo/1"
 _AXES = "xyz"
@@ -325,12 +326,12 @@ def save_unit_geometric_stiffness(path: str, model: ReferenceModel, mats: dict[s
     free = (not model.case.supports) if free is None else free
     coords = _gather_coordinates(model)
     gathered = {name: _gather_csr(A, comm) for name, A in mats.items()}
-    error = None
-    if comm.rank == 0:
+
+    def write():
         import h5py
 
         try:
-            with h5py.File(path, "w") as f:
+            with atomic_file(path, prefix=".nomo-kgeo-", suffix=".h5") as tmp, h5py.File(tmp, "w") as f:
                 f.attrs["schema"] = SCHEMA
                 f.attrs["n_dofs"] = model.n_dofs
                 f.attrs["support"] = "inertia_relief" if free else "supported"
@@ -354,10 +355,9 @@ def save_unit_geometric_stiffness(path: str, model: ReferenceModel, mats: dict[s
                     gi.attrs["A"] = np.asarray(c.A, dtype=float)
                     gi.attrs["unit"] = c.unit
         except OSError as exc:
-            error = InputError(f"cannot write unit geometric stiffness file '{path}': {exc}")
-    error = comm.bcast(error, root=0)
-    if error is not None:
-        raise error
+            raise InputError(f"cannot write unit geometric stiffness file '{path}': {exc}") from exc
+
+    run_on_root(comm, write, what=f"writing {path}")
 
 
 @dataclass

@@ -19,12 +19,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from meshes.errors import InputError, NomoError
+from core.errors import InputError, NomoError
 
 
 def _parser() -> argparse.ArgumentParser:
-    from scenes.commands import demo_cmd, info_cmd, mesh_cmd, modes_cmd, reduce_cmd, reference_cmd
-    from scenes.commands import plan_cmd, simulate_cmd
+    from scenes.commands import (
+        demo_cmd,
+        info_cmd,
+        mesh_cmd,
+        modes_cmd,
+        plan_cmd,
+        reduce_cmd,
+        reference_cmd,
+        simulate_cmd,
+    )
 
     p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
                                 "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")

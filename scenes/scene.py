@@ -3,7 +3,7 @@
 ``load_scene(path) -> Scene`` reads and checks a scene before anything is meshed or reduced. Flexible
 bodies name a body file (reduction/body_file.py); their interfaces are read from it, without any
 reduction, so that every joint marker and cable attachment is checked here. The schema, key by key,
-is docs/scenes.md. Errors name the file, the value and the fix (meshes.errors.InputError).
+is docs/scenes.md. Errors name the file, the value and the fix (core.errors.InputError).
 """
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ import math
 import os
 from dataclasses import dataclass, field
 
-from meshes.errors import InputError
-from reference.input_checks import known_keys as _known, number as _number
+from core.errors import InputError
+from reference.input_checks import known_keys as _known
+from reference.input_checks import number as _number
 from reference.input_checks import read_toml
 
 SCENE_SCHEMA_VERSION = 1

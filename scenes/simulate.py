@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from meshes.errors import InputError, NomoError
+from core.errors import InputError
+from core.parallel import run_on_root
 from scenes.scene import GROUND, Scene
 
 #: bare --set keys and the table they belong to
@@ -99,20 +100,11 @@ def ensure_modal_data(plan, scene: Scene, comm=None, progress=None) -> dict:
         say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
         bf = load_body_file(scene.bodies[b.body].body_file, b.overrides)
         red = reduce_body(bf, comm, progress=progress, command_line=art.command or "")
-        error = None
-        if comm.rank == 0:
-            os.makedirs(os.path.dirname(art.path), exist_ok=True)
-            tmp = f"{art.path}.tmp-{os.getpid()}.h5"
-            try:
-                write_modal_data(tmp, red.data)
-                os.replace(tmp, art.path)
-            except Exception as exc:  # noqa: BLE001 - must reach every rank
-                error = NomoError(f"writing {art.path} failed: {type(exc).__name__}: {exc}")
-                if os.path.exists(tmp):
-                    os.remove(tmp)
-        error = comm.bcast(error, root=0)
-        if error is not None:
-            raise error
+        def write(path=art.path, data=red.data):
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            write_modal_data(path, data)          # atomic: a temporary file beside it, renamed when complete
+
+        run_on_root(comm, write, what=f"writing {art.path}")
         say(f"  -> {art.path}")
     return paths
 
@@ -141,8 +133,16 @@ def _placement_point(scene_body, body, marker: str) -> np.ndarray:
 
 def build_system(scene: Scene, modal_paths: dict) -> Setup:
     """The multibody System of ``scene`` (its variant applied already) with the modal data in ``modal_paths``."""
-    from multibody import (MarkerLoad, RevoluteJoint, RotationalSpringDamper, SphericalJoint, SpringDamper, System,
-                           flexible_body, rigid_body)
+    from multibody import (
+        MarkerLoad,
+        RevoluteJoint,
+        RotationalSpringDamper,
+        SphericalJoint,
+        SpringDamper,
+        System,
+        flexible_body,
+        rigid_body,
+    )
     from multibody.joints import FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint
 
     gravity = scene.gravity if "gravity" in scene.effects else None
@@ -431,7 +431,7 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
 
     import h5py
 
-    from scenes.outputs import staged_files
+    from core.files import staged_files
 
     setup, res = outcome.setup, outcome.result
     names = list(setup.outputs)

@@ -37,13 +37,12 @@ def loaded_blas() -> str:
 
 
 def system_info() -> dict[str, str]:
+    import gmsh
+    import numpy  # noqa: F401 - loads numpy's BLAS too
     from mpi4py import MPI
     from petsc4py import PETSc
 
     from reference.dolfinx_compat import versions
-
-    import gmsh
-    import numpy  # noqa: F401 - loads numpy's BLAS too
 
     info = {"python": platform.python_version(), "platform": platform.platform()}
     try:

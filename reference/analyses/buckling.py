@@ -72,7 +72,7 @@ import numpy as np
 from petsc4py import PETSc
 from slepc4py import SLEPc
 
-from meshes.errors import ConvergenceError, InputError, NumericalError
+from core.errors import ConvergenceError, InputError, NumericalError
 from reference import dolfinx_compat as dfx
 from reference.constraints import ConstrainedSystem
 from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import ConvergenceError, InputError
+from core.errors import ConvergenceError, InputError
 from reference import dolfinx_compat as dfx
 from reference.constraints import ConstrainedSystem
 from reference.finite_motion import PatchFit, cross_nodal, rotate_nodal

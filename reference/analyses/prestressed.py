@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from meshes.errors import InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened
 from reference.model import ReferenceModel
 from reference.results import AnalysisResult

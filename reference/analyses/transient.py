@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from petsc4py import PETSc
 
-from meshes.errors import ConvergenceError, InputError
+from core.errors import ConvergenceError, InputError
 from reference import dolfinx_compat as dfx
 from reference.constraints import ConstrainedSystem
 from reference.elasticity import assemble_mass, assemble_stiffness
@@ -855,7 +855,7 @@ def _field_path(model: ReferenceModel, s: Settings) -> str:
 
 def _write_fields(model: ReferenceModel, s: Settings, snapshots) -> str:
     """u and v at the chosen steps as XDMF (+ its .h5), staged so that the pair appears whole."""
-    from scenes.outputs import staged_files
+    from core.files import staged_files
 
     path = _field_path(model, s)
     h5 = os.path.splitext(path)[0] + ".h5"

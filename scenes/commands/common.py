@@ -1,7 +1,7 @@
 """Argument helpers shared by the sub-commands."""
 from __future__ import annotations
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference.materials import Material, material
 
 

@@ -5,7 +5,7 @@ import os
 
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.commands.common import add_material_argument, parse_materials
 from scenes.console import Console
 

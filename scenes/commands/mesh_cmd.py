@@ -1,9 +1,7 @@
 """`nomo mesh`: write a parametric mesh to a .msh file."""
 from __future__ import annotations
 
-import os
-
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.console import Console
 
 

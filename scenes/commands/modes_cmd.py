@@ -5,7 +5,7 @@ import os
 
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.commands.common import add_material_argument, parse_materials
 from scenes.console import Console
 
@@ -48,10 +48,10 @@ def run(args) -> int:
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     checked = validate(args)
+    from core.files import staged_files
     from reduction.modal_analysis import modal_analysis
     from reference.body_mesh import read_msh
     from reference.dolfinx_compat import write_xdmf
-    from scenes.outputs import staged_files
 
     con.progress(f"reading {args.mesh} on {comm.size} rank(s)")
     body = read_msh(args.mesh, comm)

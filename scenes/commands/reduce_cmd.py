@@ -8,7 +8,8 @@ import time
 
 from mpi4py import MPI
 
-from meshes.errors import InputError, NomoError
+from core.errors import InputError
+from core.parallel import run_on_root
 from scenes.console import Console
 
 
@@ -77,23 +78,15 @@ def run(args) -> int:
     red = reduce_body(bf, comm, progress=con.progress, command_line=cmd)
     t = time.perf_counter()
     con.progress(f"writing {out}")
-    error = None
-    if comm.rank == 0:
-        try:
-            data = red.data
-            write_modal_data(out, data)
-            if args.exudyn:
-                from reduction.exudyn_export import write_exudyn_npz
-                from reduction.modal_data import read_modal_data
+    def write():
+        write_modal_data(out, red.data)
+        if args.exudyn:
+            from reduction.exudyn_export import write_exudyn_npz
+            from reduction.modal_data import read_modal_data
 
-                write_exudyn_npz(read_modal_data(out), args.exudyn)
-        except NomoError as exc:
-            error = exc
-        except Exception as exc:  # noqa: BLE001 - must reach every rank, re-raised below
-            error = NomoError(f"writing {out} failed: {type(exc).__name__}: {exc}")
-    error = comm.bcast(error, root=0)
-    if error is not None:
-        raise error
+            write_exudyn_npz(read_modal_data(out), args.exudyn)
+
+    run_on_root(comm, write, what=f"writing {out}")
     red.timings["file"] = time.perf_counter() - t
     s = dict(red.summary)
     s["modal_data_file"] = out

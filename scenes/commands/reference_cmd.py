@@ -7,7 +7,7 @@ import sys
 
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.console import Console
 
 
@@ -40,12 +40,12 @@ def parse_overrides(items) -> dict:
 
 
 def run(args) -> int:
+    from core.files import staged_files
     from reference.analyses import runner
     from reference.case import load_case
     from reference.dolfinx_compat import versions
     from reference.model import build_model
     from reference.results import write_results
-    from scenes.outputs import staged_files
 
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)

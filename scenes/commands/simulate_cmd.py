@@ -5,7 +5,8 @@ import os
 
 from mpi4py import MPI
 
-from meshes.errors import InputError, NomoError
+from core.errors import InputError
+from core.parallel import run_on_root
 from scenes.console import Console
 
 
@@ -58,18 +59,7 @@ def run(args) -> int:
                  f"elements; effects {', '.join(sc.effects) or 'none'}; {len(todo)} modal data file(s) to compute")
     paths = ensure_modal_data(plan, sc, comm, progress=con.progress)
 
-    summary, error = None, None
-    if comm.rank == 0:
-        try:
-            summary = _simulate(sc, paths, outdir, args, con)
-        except NomoError as exc:
-            error = exc
-        except Exception as exc:  # noqa: BLE001 - must reach every rank
-            error = NomoError(f"simulation failed: {type(exc).__name__}: {exc}")
-    error = comm.bcast(error, root=0)
-    if error is not None:
-        raise error
-    summary = comm.bcast(summary, root=0)
+    summary = run_on_root(comm, lambda: _simulate(sc, paths, outdir, args, con), what="simulation")
     if args.json:
         con.json(summary)
         return 0

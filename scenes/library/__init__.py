@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from meshes.errors import InputError
+from core.errors import InputError
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -65,7 +65,7 @@ def test_errors_raise_on_every_rank(tmp_path):
     missing = tmp_path / "missing.msh"
     code = f"""
 from mpi4py import MPI
-from meshes.errors import MeshError
+from core.errors import MeshError
 from reference.body_mesh import read_msh
 try:
     read_msh({str(missing)!r}, MPI.COMM_WORLD)

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import glob
-import json
 import os
 
 import numpy as np
@@ -233,6 +232,7 @@ def test_example_reduces_and_matches_a_free_free_modal_analysis(path, tmp_path):
     assert np.max(np.abs(np.array(eigen) / np.array(modes["frequencies_hz"]) - 1)) < 1e-8
     info = run_nomo_json(["info", msh])
     import gmsh
+
     from meshes.session import gmsh_session
     from tests.meshes.roundoff import measure_bound
     with gmsh_session(verbosity=0):

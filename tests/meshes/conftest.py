@@ -1,10 +1,11 @@
 """Helpers for the mesh tests: a gmsh session per test and small mesh queries."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import gmsh
 import numpy as np
 import pytest
-from types import SimpleNamespace
 
 from meshes.session import gmsh_session
 

@@ -7,11 +7,17 @@ import gmsh
 import numpy as np
 import pytest
 
+from core.errors import InputError
 from meshes import registry
-from meshes.antiroll_bar import (ANTIROLL_POINTS, DEFAULTS, INTERFACES, build_antiroll_bar, centre_line,
-                                 centre_line_points)
+from meshes.antiroll_bar import (
+    ANTIROLL_POINTS,
+    DEFAULTS,
+    INTERFACES,
+    build_antiroll_bar,
+    centre_line,
+    centre_line_points,
+)
 from meshes.checks import check_model, group_centroid, group_measure
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 from tests.meshes.roundoff import NODE, measure_bound
 from tests.tolerances import EPS, gamma

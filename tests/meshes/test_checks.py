@@ -7,8 +7,8 @@ import gmsh
 import numpy as np
 import pytest
 
+from core.errors import InputError, MeshError
 from meshes.checks import MeshReport, check_model, check_msh_file
-from meshes.errors import InputError, MeshError
 from meshes.gmsh_tools import add_physical, entities_in_box
 from meshes.options import MeshOptions
 from meshes.primitives import INTERFACES, build_bar

@@ -5,9 +5,9 @@ import gmsh
 import numpy as np
 import pytest
 
+from core.errors import InputError
 from meshes import registry
 from meshes.checks import check_model, group_centroid, group_measure
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 from meshes.panel import (
     DEFAULT_OPTIONS,
@@ -218,7 +218,7 @@ def test_registry_builds_and_writes_the_panel(tmp_path):
 def test_structured_layout_refuses_t_junctions(session):
     # the hex layout relies on transfinite_layout: a surface with a T-junction
     # (five curves) cannot be meshed structured and must be refused, not meshed badly
-    from meshes.errors import MeshError
+    from core.errors import MeshError
     from meshes.gmsh_tools import transfinite_layout
 
     occ = gmsh.model.occ

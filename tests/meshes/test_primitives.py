@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from core.errors import InputError
 from meshes.checks import check_model, group_centroid, group_measure
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 from meshes.primitives import BAR_DEFAULTS, INTERFACES, PLATE_DEFAULTS, build_bar, build_plate
 from tests.meshes.roundoff import measure_bound

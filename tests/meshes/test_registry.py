@@ -6,9 +6,9 @@ import os
 import gmsh
 import pytest
 
+from core.errors import InputError
 from meshes import registry
 from meshes.checks import check_msh_file
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 from meshes.primitives import INTERFACES
 

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from core.errors import InputError
 from meshes import panel, registry
 from meshes.checks import check_model, group_centroid, group_measure
-from meshes.errors import InputError
 from meshes.options import MeshOptions
 from meshes.yoke import (
     DEFAULT_OPTIONS,

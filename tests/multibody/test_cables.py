@@ -29,7 +29,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody import CableLoop, GeneralizedAlpha, State, System, rigid_body
 from tests.multibody.bounds import central_difference_bound
 from tests.tolerances import EPS, gamma, sum_bound

@@ -43,8 +43,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from multibody import (FixedJoint, GeneralizedAlpha, MarkerLoad, System, ValidityMonitor, ValidityWarning,
-                       flexible_body)
+from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, ValidityMonitor, ValidityWarning, flexible_body
 from reduction.modal_data import read_modal_data
 from tests.conftest import ROOT, run_nomo
 from tests.multibody.bodies import cantilever_data

@@ -20,10 +20,27 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from multibody import (FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint, RevoluteJoint, SphericalJoint,
-                       System, flexible_body)
-from multibody.rotations import (cross, frame_with_axis, matrix_to_quaternion, quaternion_exp, quaternion_multiply,
-                                 quaternion_to_matrix, rotation_and_tangent, rotation_vector_to_matrix, skew)
+from multibody import (
+    FixedJoint,
+    InlineJoint,
+    PinnedRevoluteJoint,
+    PrismaticJoint,
+    RevoluteJoint,
+    SphericalJoint,
+    System,
+    flexible_body,
+)
+from multibody.rotations import (
+    cross,
+    frame_with_axis,
+    matrix_to_quaternion,
+    quaternion_exp,
+    quaternion_multiply,
+    quaternion_to_matrix,
+    rotation_and_tangent,
+    rotation_vector_to_matrix,
+    skew,
+)
 from tests.multibody.bodies import cantilever_data
 from tests.multibody.bounds import central_difference_bound
 from tests.tolerances import SAFETY, sum_bound

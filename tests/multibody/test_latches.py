@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pytest
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody import ConstantTorque, GeneralizedAlpha, Latch, RevoluteJoint, System, rigid_body
 from tests.multibody.bounds import NEWTON_TOL
 from tests.tolerances import EPS, SAFETY

@@ -108,7 +108,7 @@ def test_model_c_matches_the_elastica_and_the_linear_model_does_not(bar, monkeyp
 
 
 def test_second_order_needs_the_tensors(tmp_path):
-    from meshes.errors import InputError
+    from core.errors import InputError
 
     body = tmp_path / "bar.toml"
     body.write_text(BODY.replace("second_order = true", "second_order = false").replace("modal_derivatives = 4",

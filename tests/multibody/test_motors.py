@@ -26,7 +26,7 @@ import math
 import numpy as np
 import pytest
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody import GeneralizedAlpha, JointMotor, RevoluteJoint, System
 from tests.multibody.bounds import newton_acceleration_bound, newton_constraint_bound, newton_velocity_bound
 from tests.multibody.test_pendulum import angles, orientation, rod

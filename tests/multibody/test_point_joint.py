@@ -22,9 +22,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshes.errors import InputError
-from multibody import GeneralizedAlpha, MarkerLoad, SphericalJoint, System
-from multibody import PointJoint
+from core.errors import InputError
+from multibody import GeneralizedAlpha, MarkerLoad, PointJoint, SphericalJoint, System
 from tests.multibody.bounds import newton_constraint_bound
 from tests.multibody.test_pendulum import G, _ivp_single, angles, orientation, rod
 from tests.tolerances import EPS, SAFETY, sum_bound

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from meshes.errors import InputError
+from core.errors import InputError
 from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, RevoluteJoint, System, rigid_body
 from multibody.pulley_loops import PulleyLoop
 from multibody.state import State

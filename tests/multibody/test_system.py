@@ -27,10 +27,25 @@ from scipy.integrate import solve_ivp
 
 import multibody.dynamics
 import multibody.markers
-from meshes.errors import InputError
-from multibody import (Event, FixedJoint, GeneralizedAlpha, GeometricStiffening, MarkerLoad, PrismaticJoint,
-                       RevoluteJoint, RotationalSpringDamper, SphericalJoint, SpringDamper, System, ValidityMonitor,
-                       ValidityWarning, flexible_body, rigid_body, rotation_about)
+from core.errors import InputError
+from multibody import (
+    Event,
+    FixedJoint,
+    GeneralizedAlpha,
+    GeometricStiffening,
+    MarkerLoad,
+    PrismaticJoint,
+    RevoluteJoint,
+    RotationalSpringDamper,
+    SphericalJoint,
+    SpringDamper,
+    System,
+    ValidityMonitor,
+    ValidityWarning,
+    flexible_body,
+    rigid_body,
+    rotation_about,
+)
 from multibody.benchmarks import lattice_panel_data, panel_chain
 from tests.multibody.bodies import cantilever_data
 from tests.multibody.bounds import newton_constraint_bound, newton_velocity_bound

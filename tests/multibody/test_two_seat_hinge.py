@@ -18,9 +18,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshes.errors import InputError
-from multibody import (GeneralizedAlpha, InlineJoint, PinnedRevoluteJoint, RevoluteJoint, SphericalJoint, System,
-                       rigid_body)
+from core.errors import InputError
+from multibody import (
+    GeneralizedAlpha,
+    InlineJoint,
+    PinnedRevoluteJoint,
+    RevoluteJoint,
+    SphericalJoint,
+    System,
+    rigid_body,
+)
 from multibody.integrator import generalized_alpha_parameters
 from tests.multibody.bounds import newton_constraint_bound
 from tests.tolerances import SAFETY, cond, solve_bound

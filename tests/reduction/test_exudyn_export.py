@@ -27,7 +27,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.body_file import parse_body_file
 from reduction.eigenmodes import rigid_body_modes
 from reduction.exudyn_export import exudyn_fields, write_exudyn_npz

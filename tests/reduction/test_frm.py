@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.eigenmodes import eigenmodes, rigid_body_modes
 from reduction.frm import frequency_response_modes
 from reduction.orthogonalise import orthogonalise
-from reduction.quality import completeness_errors, reduced_response, reduced_system
+from reduction.quality import completeness_errors, reduced_system
 from reduction.static_modes import inertia_relief_modes, static_modes
 from reduction.unit_loads import unit_loads
 from reference.constraints import ConstrainedSystem, determinate_support_dofs

@@ -33,8 +33,8 @@ from reference.elasticity import assemble_mass, assemble_stiffness, elastic_body
 from reference.interfaces import skew
 from reference.patch_nodes import patch_nodes
 from reference.stress_modes import CellStress
-from tests.reduction.scales import (LEBESGUE, cells_per_node, gram_bound, integral_bound, node_max as _node_max,
-                                    omega_max_sq)
+from tests.reduction.scales import LEBESGUE, cells_per_node, gram_bound, integral_bound, omega_max_sq
+from tests.reduction.scales import node_max as _node_max
 from tests.tolerances import EPS, SAFETY, cond, eig_bound, gamma, solve_bound
 
 pytestmark = pytest.mark.roundoff

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.body_file import parse_body_file
-from reduction.modal_data import (OPTIONAL, REQUIRED, SCHEMA, ModalData, read_modal_data, write_modal_data)
+from reduction.modal_data import OPTIONAL, REQUIRED, SCHEMA, ModalData, read_modal_data, write_modal_data
 from reduction.reduce_body import reduce_body
 from tests.tolerances import EPS, gamma
 

@@ -27,9 +27,9 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshes.errors import InputError
-from reduction.body_file import parse_body_file
+from core.errors import InputError
 from reduction.augment import augment
+from reduction.body_file import parse_body_file
 from reduction.eigenmodes import eigenmodes, rigid_body_modes
 from reduction.frm import frequency_response_modes
 from reduction.modal_data import read_modal_data, write_modal_data
@@ -45,8 +45,15 @@ from reference.quadrature_gradients import QuadratureGradients
 from reference.svk_expansion import QuadraticForce
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
-from tests.reduction.scales import (gram_bound, integral_bound, mass_min, node_max, orthonormal_set_bounds,
-                                    rigid_gram_bound, row_terms)
+from tests.reduction.scales import (
+    gram_bound,
+    integral_bound,
+    mass_min,
+    node_max,
+    orthonormal_set_bounds,
+    rigid_gram_bound,
+    row_terms,
+)
 from tests.tolerances import BACKWARD, SAFETY, cond, gamma, solve_bound
 
 E, WIDTH, HEIGHT = 210e9, 0.04, 0.06

@@ -15,7 +15,7 @@ import pytest
 import scipy.linalg
 from petsc4py import PETSc
 
-from meshes.errors import ConvergenceError, InputError
+from core.errors import ConvergenceError, InputError
 from reduction.deselection import deselect_by_contribution, deselect_by_frequency, modal_contribution
 from reduction.eigenmodes import eigenmodes, rigid_body_modes
 from reduction.frm import frequency_response_modes
@@ -27,8 +27,7 @@ from reduction.unit_loads import unit_loads
 from reference.interfaces import LOAD_COMPONENTS
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
-from tests.reduction.scales import (integral_bound, node_max, omega_max_sq, orthonormal_set_bounds,
-                                    rigid_gram_bound)
+from tests.reduction.scales import integral_bound, node_max, omega_max_sq, orthonormal_set_bounds, rigid_gram_bound
 from tests.tolerances import BACKWARD, EPS, SAFETY, cond, eig_bound, gamma, solve_bound
 
 RHO = 7850.0

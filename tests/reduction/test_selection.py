@@ -12,10 +12,15 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.eigenmodes import eigenmodes
-from reduction.selection import (interface_points, participation_factors, participation_shares,
-                                 select_by_participation, static_deformations)
+from reduction.selection import (
+    interface_points,
+    participation_factors,
+    participation_shares,
+    select_by_participation,
+    static_deformations,
+)
 from tests.reduction.bodies import bar
 from tests.reduction.scales import mass_min, omega_max_sq
 from tests.tolerances import BACKWARD, gamma, solve_bound

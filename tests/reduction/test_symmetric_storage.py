@@ -14,7 +14,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.eigen import solve_eigen
 from reduction.eigenmodes import rigid_body_modes
 from reduction.symmetric_storage import symmetric_copy

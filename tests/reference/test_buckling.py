@@ -34,7 +34,6 @@ import math
 
 import numpy as np
 import pytest
-
 from mpi4py import MPI
 
 from reference.analyses.buckling import DEFAULTS

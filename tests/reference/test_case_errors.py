@@ -7,7 +7,7 @@ import tomllib
 import pytest
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference.case import parse_case
 from tests.conftest import run_nomo
 

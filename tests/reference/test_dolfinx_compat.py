@@ -6,13 +6,13 @@ that differs between DOLFINx 0.5.2 and 0.9.
 """
 from __future__ import annotations
 
+import dolfinx
 import numpy as np
 import pytest
 import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
-import dolfinx
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import from_gmsh_model
 from tests.tolerances import gamma

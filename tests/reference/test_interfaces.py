@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reference.interfaces import interface, skew
-from tests.reference.test_dolfinx_compat import LY, LZ, box  # noqa: F401 - fixture
 from reference import dolfinx_compat as dfx
 from reference.elasticity import elastic_body
+from reference.interfaces import interface, skew
+from tests.reference.test_dolfinx_compat import LY, LZ, box  # noqa: F401 - fixture
 from tests.tolerances import SAFETY, gamma, sum_bound
 
 

@@ -629,7 +629,7 @@ def test_newton_line_searches_rescue_a_diverging_newton(line_search):
 
 
 def test_newton_rejects_bad_settings():
-    from meshes.errors import InputError
+    from core.errors import InputError
     from reference.newton import NewtonSolver
 
     with pytest.raises(InputError, match="max_iterations = 0"):

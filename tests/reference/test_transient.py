@@ -30,13 +30,19 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reference.analyses import transient
 from reference.case import parse_case
 from reference.model import build_model
 from reference.prescribed_motion import rotation
-from reference.time_integration import (Scheme, amplification_matrix, newmark_period_ratio, sdof_step,
-                                        spectral_radius, trapezoidal_pole)
+from reference.time_integration import (
+    Scheme,
+    amplification_matrix,
+    newmark_period_ratio,
+    sdof_step,
+    spectral_radius,
+    trapezoidal_pole,
+)
 from tests.conftest import ROOT, run_nomo, run_nomo_json
 from tests.reference.conditioning import CANTILEVER, bar_nodes, computed_extremes, computed_kappa
 from tests.tolerances import EPS, SAFETY, eig_bound, solve_bound, sum_bound

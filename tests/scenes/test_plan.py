@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.cli import main
 from scenes.library import path_for
 from scenes.plan import make_plan

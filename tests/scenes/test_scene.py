@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-from meshes.errors import InputError
+from core.errors import InputError
 from scenes.library import names, path_for
 from scenes.scene import load_scene
 

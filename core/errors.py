@@ -1,4 +1,4 @@
-"""The exception hierarchy of nomo (meshes is the bottom package, so it lives here).
+"""The exception hierarchy of nomo (the bottom layer: every package may raise these).
 
 Every error that bad input can cause is an :class:`InputError` whose message
 names the input, the value and the fix. Numerical failures that the

@@ -74,3 +74,17 @@ def test_lower_stacks_stay_out(package, banned):
     """meshes knows gmsh only; multibody reads modal data files and never imports DOLFINx."""
     bad = [f"{f}:{line} imports {mod}" for f, line, mod in _imports(package) if mod.split(".")[0] in banned]
     assert not bad, "\n".join(bad)
+
+
+def test_every_package_declares_its_public_names():
+    missing = []
+    for folder, _, files in os.walk(ROOT):
+        rel = os.path.relpath(folder, ROOT)
+        if rel.split(os.sep)[0] not in LAYERS or "__init__.py" not in files:
+            continue
+        with open(os.path.join(folder, "__init__.py"), encoding="utf-8") as f:
+            names = [t.id for node in ast.parse(f.read()).body if isinstance(node, ast.Assign) for t in node.targets
+                     if isinstance(t, ast.Name)]
+        if "__all__" not in names:
+            missing.append(rel)
+    assert not missing, f"packages without __all__: {missing}"

@@ -16,4 +16,8 @@ _MODULES = {
 
 
 def runner(analysis: str):
+    """The run function of the analysis module for a case file's ``[analysis] type``."""
     return importlib.import_module(_MODULES[analysis]).run
+
+
+__all__ = ["runner"]

@@ -5,6 +5,8 @@ import os
 
 from core.errors import InputError
 
+__all__ = ["HERE", "names", "path_for", "resolve"]
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 

@@ -172,7 +172,7 @@ def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
 def bench_frm(bf, model, first_hz: float) -> dict:
     from reduction.frm import frequency_response_modes
     from reduction.unit_loads import unit_loads
-    from reference.interfaces import LOAD_COMPONENTS
+    from reference.components import LOAD_COMPONENTS
 
     comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in bf.carries}
     loads = unit_loads({n: model.interfaces[n] for n in bf.carries}, comps)

@@ -63,7 +63,7 @@ def mesh_hash(bf: BodyFile) -> tuple[str, str]:
 
 def _case_for(bf: BodyFile):
     """The reference Case of the body: no loads; the clamped frame's interface as a six-component support."""
-    from reference.constraints import Support
+    from reference.components import Support
 
     supports = (Support(bf.frame_interface),) if bf.frame == "clamped" else ()
     return dataclasses.replace(bf.case, supports=supports)
@@ -132,7 +132,7 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     from reduction.frm import frequency_response_modes
     from reduction.orthogonalise import orthogonalise
     from reduction.unit_loads import unit_loads
-    from reference.interfaces import LOAD_COMPONENTS
+    from reference.components import LOAD_COMPONENTS
 
     r = bf.recipe
     eb = model.eb

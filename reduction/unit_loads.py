@@ -9,7 +9,7 @@ no moment, so forces only).
 from __future__ import annotations
 
 from core.errors import InputError
-from reference.interfaces import LOAD_COMPONENTS
+from reference.components import LOAD_COMPONENTS
 
 FORCES = LOAD_COMPONENTS[:3]
 

@@ -24,38 +24,12 @@ with reference point p, so the stacked constrained rows must have rank 6.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reference.interfaces import COMPONENTS, skew
+from reference.components import COMPONENTS, skew
 from reference.linear_solver import DirectSolver
-
-
-@dataclass(frozen=True)
-class Support:
-    """A support of interface ``interface``: components fixed, and how."""
-
-    interface: str
-    components: tuple[str, ...] = COMPONENTS
-    kind: str = "interface"  # or "dirichlet"
-
-    def __post_init__(self):
-        if self.kind not in ("interface", "dirichlet"):
-            raise InputError(f"support of '{self.interface}': kind = '{self.kind}' must be 'interface' "
-                             "(constraints on the patch's rigid fit Bᵀu) or 'dirichlet' (the whole patch)")
-        allowed = COMPONENTS if self.kind == "interface" else COMPONENTS[:3]
-        bad = [c for c in self.components if c not in allowed]
-        if bad or not self.components:
-            raise InputError(f"support of '{self.interface}': components {list(self.components)} — each must be one "
-                             f"of {', '.join(allowed)}" + (" (a Dirichlet support fixes displacements only)"
-                                                             if self.kind == "dirichlet" else ""))
-
-    @property
-    def indices(self) -> list[int]:
-        return [COMPONENTS.index(c) for c in self.components]
 
 
 def rigid_rows(point, components) -> np.ndarray:

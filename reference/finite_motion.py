@@ -34,8 +34,9 @@ import ufl
 from petsc4py import PETSc
 
 from reference import dolfinx_compat as dfx
+from reference.components import skew
 from reference.elasticity import ElasticBody
-from reference.interfaces import Interface, skew
+from reference.interfaces import Interface
 
 
 # ---------------------------------------------------------------- rotations (pure numpy)

@@ -29,16 +29,8 @@ from petsc4py import PETSc
 
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
+from reference.components import skew
 from reference.elasticity import ElasticBody
-
-COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
-LOAD_COMPONENTS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
-
-
-def skew(v) -> np.ndarray:
-    """skew(v) @ w == cross(v, w)."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 @dataclass

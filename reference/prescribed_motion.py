@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.errors import InputError
-from reference.interfaces import skew
+from reference.components import skew
 
 LINEAR_ANGLE_LIMIT = 0.1  # rad: θ²/2 = 0.5 % of the rotation itself is the neglected second-order motion
 

@@ -64,9 +64,9 @@ from core.errors import InputError, NumericalError
 from core.files import atomic_file
 from core.parallel import run_on_root
 from reference import dolfinx_compat as dfx
+from reference.components import LOAD_COMPONENTS, skew
 from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.geometric_stiffness import GeometricStiffness
-from reference.interfaces import LOAD_COMPONENTS, skew
 from reference.model import ReferenceModel
 
 SCHEMA = "nomo-unit-kgeo/1"

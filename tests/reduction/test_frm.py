@@ -27,8 +27,8 @@ from reduction.orthogonalise import orthogonalise
 from reduction.quality import completeness_errors, reduced_system
 from reduction.static_modes import inertia_relief_modes, static_modes
 from reduction.unit_loads import unit_loads
+from reference.components import LOAD_COMPONENTS
 from reference.constraints import ConstrainedSystem, determinate_support_dofs
-from reference.interfaces import LOAD_COMPONENTS
 from reference.linear_solver import DirectSolver
 from tests.reduction.bodies import bar
 from tests.reduction.scales import LEBESGUE, integral_bound, node_max, omega_max_sq, rigid_gram_bound

@@ -29,8 +29,8 @@ from reduction.invariants import floating_frame_invariants, frame_coupling, node
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import rigid_mode_vecs
 from reference.body_mesh import from_gmsh_model
+from reference.components import skew
 from reference.elasticity import assemble_mass, assemble_stiffness, elastic_body
-from reference.interfaces import skew
 from reference.patch_nodes import patch_nodes
 from reference.stress_modes import CellStress
 from tests.reduction.scales import LEBESGUE, cells_per_node, gram_bound, integral_bound, omega_max_sq

@@ -24,7 +24,7 @@ from reduction.orthogonalise import orthogonalise
 from reduction.quality import effective_mass, frequency_errors, mac, rigid_mass_matrix
 from reduction.static_modes import static_modes
 from reduction.unit_loads import unit_loads
-from reference.interfaces import LOAD_COMPONENTS
+from reference.components import LOAD_COMPONENTS
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
 from tests.reduction.scales import integral_bound, node_max, omega_max_sq, orthonormal_set_bounds, rigid_gram_bound

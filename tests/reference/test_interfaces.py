@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from reference import dolfinx_compat as dfx
+from reference.components import skew
 from reference.elasticity import elastic_body
-from reference.interfaces import interface, skew
+from reference.interfaces import interface
 from tests.reference.test_dolfinx_compat import LY, LZ, box  # noqa: F401 - fixture
 from tests.tolerances import SAFETY, gamma, sum_bound
 

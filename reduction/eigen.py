@@ -20,6 +20,7 @@ from petsc4py import PETSc
 from slepc4py import SLEPc
 
 from core.errors import ConvergenceError, InputError, NumericalError
+from reference.petsc_options import OptionsScope, slepc_reason
 
 DEFAULT_OPTIONS: dict[str, object] = {
     "eps_type": "krylovschur",
@@ -85,17 +86,12 @@ def solve_eigen(
         raise InputError(f"eigen solve: storage = {storage!r} must be one of {', '.join(STORAGES)}")
     n = int(n)
     comm = K.getComm()
-    opts = PETSc.Options()
     # Purification (one more solve and product per converged vector) removes components in the null
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
     merged = {**DEFAULT_OPTIONS, **({"eps_purify": 0} if spd_mass else {}), **(options or {})}
-    we_set = []
-    for key, value in merged.items():
-        if not opts.hasName(prefix + key):  # options already in the database (PETSC_OPTIONS) win
-            opts.setValue(prefix + key, value)
-            we_set.append(prefix + key)
+    scope = OptionsScope(prefix, merged)      # the user's PETSC_OPTIONS win; restored in the finally below
 
     eps = SLEPc.EPS().create(comm)
     copies = []
@@ -125,7 +121,7 @@ def solve_eigen(
         if nconv < n:
             raise ConvergenceError(
                 f"eigensolver did not converge: {nconv} of {n} pairs after {its} iterations "
-                f"(reason {eps.getConvergedReason()}); raise -{prefix}eps_max_it or check the supports"
+                f"(reason {slepc_reason(eps)}); raise -{prefix}eps_max_it or check the supports"
             )
         tol, _ = eps.getTolerances()
         pairs = []
@@ -158,5 +154,4 @@ def solve_eigen(
         eps.destroy()
         for c in copies:
             c.destroy()
-        for name in we_set:  # leave the global options database as we found it
-            opts.delValue(name)
+        scope.restore()                       # leave the global options database as we found it

@@ -36,7 +36,8 @@ from core.errors import ConvergenceError, InputError, NumericalError
 from reduction.eigen import DEFAULT_OPTIONS, DEFAULT_SHIFT, RESIDUAL_LIMIT, RIGID_FREQUENCY_HZ, solve_eigen
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
-from reference.constraints import ConstrainedSystem
+from reference.constraints import ConstrainedInverse, ConstrainedSystem
+from reference.petsc_options import OptionsScope, slepc_reason
 
 FRAMES = ("buckens", "clamped")
 # ||K r|| / (||K||_inf ||r||) above this: the analytic rigid modes are not K's null space.
@@ -165,17 +166,6 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     return modes
 
 
-class _ConstrainedInverse:
-    """PC 'python' context: y = (K − σM)⁻¹ x subject to Cᵀy = 0 (the constrained inverse)."""
-
-    def __init__(self, system: ConstrainedSystem):
-        self.system = system
-
-    def apply(self, pc, x, y):
-        u, _ = self.system.solve(x)
-        u.copy(y)
-
-
 def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
     if int(n) != n or n < 1:
         raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
@@ -185,14 +175,9 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
     A.axpy(-shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     system = ConstrainedSystem(A, C, prefix=prefix + "constrained_")
-    opts = PETSc.Options()
     # The ST's linear solve is ours (PC python); only the EPS settings apply.
     merged = {k: v for k, v in {**DEFAULT_OPTIONS, **(options or {})}.items() if not k.startswith("st_")}
-    we_set = []
-    for key, value in merged.items():
-        if not opts.hasName(prefix + key):
-            opts.setValue(prefix + key, value)
-            we_set.append(prefix + key)
+    scope = OptionsScope(prefix, merged)      # restored in the finally below
     eps = SLEPc.EPS().create(comm)
     try:
         eps.setOptionsPrefix(prefix)
@@ -209,7 +194,7 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(_ConstrainedInverse(system))
+        pc.setPythonContext(ConstrainedInverse(system))
         if progress is not None:
             def monitor(eps_, its, nconv, eig, err):
                 progress(f"eigen (constrained): iteration {its}, {min(nconv, n)}/{n} pairs converged")
@@ -217,14 +202,14 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
         eps.setFromOptions()
         # setFromOptions may reset the KSP/PC from the database; ours must stay.
         pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(_ConstrainedInverse(system))
+        pc.setPythonContext(ConstrainedInverse(system))
         eps.solve()
         nconv = eps.getConverged()
         its = eps.getIterationNumber()
         if nconv < n:
             raise ConvergenceError(
                 f"eigensolver did not converge: {nconv} of {n} pairs after {its} iterations "
-                f"(reason {eps.getConvergedReason()}); raise -{prefix}eps_max_it or check the constraints")
+                f"(reason {slepc_reason(eps)}); raise -{prefix}eps_max_it or check the constraints")
         tol, _ = eps.getTolerances()
         pairs = []
         for i in range(nconv):
@@ -237,8 +222,7 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
         eps.destroy()
         system.destroy()
         A.destroy()
-        for name in we_set:
-            opts.delValue(name)
+        scope.restore()
     # Residual of the constrained problem: K x − λ M x = C μ for the exact pair; take out the
     # best μ (least squares in C) and measure what is left, relative as SLEPc does.
     CtC = np.array([[ci.dot(cj) for cj in C] for ci in C])

@@ -194,3 +194,19 @@ def unit_vectors(like: PETSc.Vec, dofs: list[int]) -> list[PETSc.Vec]:
         e.assemble()
         out.append(e)
     return out
+
+
+class ConstrainedInverse:
+    """PETSc PC 'python' context: y = A⁻¹x subject to Cᵀy = 0, the constrained solve of ``system``.
+
+    The shift-and-invert operator of the constrained eigen solves (modes with interface constraints,
+    buckling): SLEPc's spectral transformation applies it instead of a plain factorisation of A.
+    """
+
+    def __init__(self, system: ConstrainedSystem):
+        self.system = system
+
+    def apply(self, pc, x, y):
+        u, _ = self.system.solve(x)
+        u.copy(y)
+        u.destroy()

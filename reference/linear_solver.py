@@ -7,6 +7,7 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from core.errors import NumericalError
+from reference.petsc_options import OptionsScope
 
 DEFAULT_OPTIONS = {
     "ksp_type": "preonly",
@@ -29,23 +30,16 @@ class DirectSolver:
         self.prefix = prefix
         self.ksp = PETSc.KSP().create(A.getComm())
         self.ksp.setOptionsPrefix(prefix)
-        opts = PETSc.Options()
         merged = {**DEFAULT_OPTIONS, **({} if spd else {"pc_type": "lu"}), **(options or {})}
-        self._set = []
-        for k, v in merged.items():
-            if not opts.hasName(prefix + k):
-                opts.setValue(prefix + k, v)
-                self._set.append(prefix + k)
-        self.ksp.setOperators(A)
-        self.ksp.setFromOptions()
         self.n_factorisations = 0
-        try:
-            self.ksp.setUp()
-        except PETSc.Error as exc:
-            raise NumericalError(f"factorisation of the system matrix failed ({exc}): is the body supported?") from None
-        finally:
-            for name in self._set:
-                opts.delValue(name)
+        with OptionsScope(prefix, merged):
+            self.ksp.setOperators(A)
+            self.ksp.setFromOptions()
+            try:
+                self.ksp.setUp()
+            except PETSc.Error as exc:
+                raise NumericalError(f"factorisation of the system matrix failed ({exc}): is the body supported?") \
+                    from None
         self.n_factorisations = 1
         self._check_null_pivots()
 

@@ -74,26 +74,15 @@ from slepc4py import SLEPc
 
 from core.errors import ConvergenceError, InputError, NumericalError
 from reference import dolfinx_compat as dfx
-from reference.constraints import ConstrainedSystem
+from reference.constraints import ConstrainedInverse, ConstrainedSystem
 from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened
 from reference.model import ReferenceModel
+from reference.petsc_options import slepc_reason
 from reference.results import AnalysisResult
 
 DEFAULTS = {"n": 4, "tol": 1e-10, "max_it": 500, "max_ratio": 1e3, "sturm_check": True, "reverse": False,
             "write_modes": False, "modes_file": None}
 PREFIX = "nomo_buckling_"
-
-
-class _ConstrainedInverse:
-    """Python PC: y = G x, the exact constrained static solution for load x."""
-
-    def __init__(self, system: ConstrainedSystem):
-        self.system = system
-
-    def apply(self, pc, x, y):
-        u, _ = self.system.solve(x)
-        u.copy(y)
-        u.destroy()
 
 
 def _start_vector(V, system: ConstrainedSystem) -> PETSc.Vec:
@@ -138,7 +127,7 @@ def _eigen(Kg: PETSc.Mat, system: ConstrainedSystem, V, nev: int, which, *, tol:
         ksp.setType(PETSc.KSP.Type.PREONLY)
         pc = ksp.getPC()
         pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(_ConstrainedInverse(system))
+        pc.setPythonContext(ConstrainedInverse(system))
         eps.setInitialSpace([_start_vector(V, system)])
         if progress is not None:
             def monitor(eps_, its, nconv, eig, err):
@@ -150,7 +139,7 @@ def _eigen(Kg: PETSc.Mat, system: ConstrainedSystem, V, nev: int, which, *, tol:
         if nconv < nev:
             raise ConvergenceError(
                 f"buckling eigensolver ({label}) did not converge: {nconv} of {nev} pairs after {its} iterations "
-                f"(reason {eps.getConvergedReason()}); raise [analysis] max_it or lower n")
+                f"(reason {slepc_reason(eps)}); raise [analysis] max_it or lower n")
         pairs = []
         for i in range(nconv):
             x = system.A.createVecRight()

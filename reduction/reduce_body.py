@@ -16,7 +16,6 @@ import dataclasses
 import datetime
 import hashlib
 import json
-import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -24,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from mpi4py import MPI
 
-from meshes.errors import InputError
+from core.errors import InputError
 from reduction.body_file import BodyFile
 from reduction.damping import reduced_damping
 from reduction.invariants import floating_frame_invariants, frame_coupling
@@ -64,7 +63,7 @@ def mesh_hash(bf: BodyFile) -> tuple[str, str]:
 
 def _case_for(bf: BodyFile):
     """The reference Case of the body: no loads; the clamped frame's interface as a six-component support."""
-    from reference.constraints import Support
+    from reference.components import Support
 
     supports = (Support(bf.frame_interface),) if bf.frame == "clamped" else ()
     return dataclasses.replace(bf.case, supports=supports)
@@ -133,7 +132,7 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     from reduction.frm import frequency_response_modes
     from reduction.orthogonalise import orthogonalise
     from reduction.unit_loads import unit_loads
-    from reference.interfaces import LOAD_COMPONENTS
+    from reference.components import LOAD_COMPONENTS
 
     r = bf.recipe
     eb = model.eb
@@ -360,7 +359,7 @@ def _second_order(model, modes, inv, ds, at, comm, say):
 
 def _geometric_stiffness(bf, model, modes, ds, at, say):
     try:
-        from reference.unit_geometric_stiffness import interface_loads, inertia_loads, unit_geometric_stiffness
+        from reference.unit_geometric_stiffness import inertia_loads, interface_loads, unit_geometric_stiffness
     except ImportError as exc:
         raise InputError(f"{bf.source}: options.geometric_stiffness = true needs "
                          f"reference/unit_geometric_stiffness.py, which this nomo lacks ({exc}); set it false") from None

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import os
 
-from meshes.errors import InputError
+from core.errors import InputError
+
+__all__ = ["HERE", "names", "path_for", "resolve"]
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

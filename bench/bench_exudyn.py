@@ -124,7 +124,7 @@ def fe_panel_files(out_dir: str = DEFAULT_OUT) -> tuple[str, str]:
     cache = os.path.dirname(h5)
     if not (os.path.exists(h5) and os.path.exists(npz)):
         os.makedirs(cache, exist_ok=True)
-        cmd = [sys.executable, "-m", "scenes.cli", "reduce", FE_BODY, "-o", h5, "--exudyn", npz]
+        cmd = [sys.executable, "-m", "cli", "reduce", FE_BODY, "-o", h5, "--exudyn", npz]
         print("reducing the FE panel:", " ".join(cmd), flush=True)
         t0 = time.perf_counter()
         subprocess.run(cmd, cwd=ROOT, check=True)

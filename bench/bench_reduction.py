@@ -185,7 +185,7 @@ def bench_frm(bf, model, first_hz: float) -> dict:
 
 
 def run_reduce(size: float, ranks: int, out_dir: str) -> dict:
-    cmd = [sys.executable, "-m", "scenes.cli", "reduce", BODY, "-o", os.path.join(out_dir, f"panel-{ranks}.h5"),
+    cmd = [sys.executable, "-m", "cli", "reduce", BODY, "-o", os.path.join(out_dir, f"panel-{ranks}.h5"),
            "--set", f"mesh.size={size}", "--json", "--quiet"]
     if ranks > 1:
         cmd = mpirun_prefix(ranks) + cmd
@@ -219,7 +219,7 @@ def main(argv=None) -> int:
     size = args.size if args.size is not None else (QUICK_SIZE if args.quick else DEFAULT_SIZE)
     if not (size > 0 and args.modes >= 1 and args.tol > 0):
         p.error("--size, --modes and --tol must be positive")
-    from scenes.system_info import format_info, system_info
+    from cli.system_info import format_info, system_info
 
     result: dict = {"size_m": size, "modes": args.modes, "tol": args.tol}
     print("nomo reduction benchmark")

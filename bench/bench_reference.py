@@ -36,7 +36,7 @@ PANEL_ANALYSES = ("linear_static", "prestressed", "buckling", "nonlinear_static"
 
 
 def run(case, extra, ranks, out):
-    cmd = [sys.executable, "-m", "scenes.cli", "reference", case, "-o", out, "--json", "--quiet", *extra]
+    cmd = [sys.executable, "-m", "cli", "reference", case, "-o", out, "--json", "--quiet", *extra]
     if ranks > 1:
         cmd = mpirun_prefix(ranks) + cmd
     proc = subprocess.run(cmd, cwd=ROOT, env=_env(), capture_output=True, text=True)
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     p.add_argument("--panel-size", type=float, default=0.058, help="panel element size in m (0.06: 98.6k DOFs, 0.058: 107.7k, Q2 hex)")
     p.add_argument("--skip-panel", action="store_true")
     args = p.parse_args(argv)
-    from scenes.system_info import format_info, system_info
+    from cli.system_info import format_info, system_info
 
     print("nomo reference benchmark")
     print(format_info(system_info()))

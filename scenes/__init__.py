@@ -1,6 +1,6 @@
-"""Scene schema, the plan, studies and the `nomo` command line."""
+"""Scene files and their validation, the plan, and simulate (scene → system → results)."""
 
 # The public modules of this package (import them by name; nothing is imported here).
 __all__ = [
-    "cli", "commands", "console", "library", "plan", "scene", "simulate", "system_info",
+    "library", "plan", "scene", "simulate",
 ]

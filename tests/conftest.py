@@ -33,8 +33,8 @@ def mpirun_prefix(n: int) -> list[str]:
 
 
 def run_nomo(args, ranks: int = 1, cwd=None, check: bool = True, timeout: float = 600):
-    """Run `python -m scenes.cli ARGS` (under mpirun when ranks > 1); returns CompletedProcess."""
-    cmd = [sys.executable, "-m", "scenes.cli", *map(str, args)]
+    """Run `python -m cli ARGS` (under mpirun when ranks > 1); returns CompletedProcess."""
+    cmd = [sys.executable, "-m", "cli", *map(str, args)]
     if ranks > 1:
         cmd = mpirun_prefix(ranks) + cmd
     proc = subprocess.run(cmd, cwd=cwd or ROOT, env=_env(), capture_output=True, text=True, timeout=timeout)

@@ -4,7 +4,7 @@ Every import of a project package is read from the source (module level and insi
 ``import x`` and ``from x import y``), so an import hidden in a function cannot break the rule
 unseen. A package may import only packages below it:
 
-    core  <-  meshes  <-  reference  <-  reduction  <-  multibody  <-  scenes
+    core  <-  meshes  <-  reference  <-  reduction  <-  multibody  <-  scenes  <-  cli
 
 and the bottom layer, ``core``, imports no project package and none of the heavy stack (it must
 load where PETSc and DOLFINx are absent).
@@ -18,7 +18,7 @@ import pytest
 
 from tests.conftest import ROOT
 
-LAYERS = ["core", "meshes", "reference", "reduction", "multibody", "scenes"]
+LAYERS = ["core", "meshes", "reference", "reduction", "multibody", "scenes", "cli"]
 HEAVY = {"petsc4py", "slepc4py", "dolfinx", "ufl", "basix", "ffcx", "gmsh", "mpi4py", "h5py"}
 
 
@@ -62,10 +62,10 @@ def test_the_checker_sees_imports_inside_functions(tmp_path, monkeypatch):
     """The rule would be vacuous if function-level imports were missed: a planted one is found."""
     pkg = tmp_path / "core"
     pkg.mkdir()
-    (pkg / "__init__.py").write_text("def f():\n    from scenes.cli import main\n    return main\n")
+    (pkg / "__init__.py").write_text("def f():\n    from cli.main import main\n    return main\n")
     monkeypatch.setattr("tests.test_architecture.ROOT", str(tmp_path))
     found = [mod for _, _, mod in _imports("core")]
-    assert found == ["scenes.cli"]
+    assert found == ["cli.main"]
 
 
 @pytest.mark.parametrize("package, banned", [("meshes", {"dolfinx", "ufl", "basix", "ffcx", "petsc4py", "slepc4py"}),

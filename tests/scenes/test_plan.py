@@ -8,8 +8,8 @@ import shutil
 
 import pytest
 
+from cli.main import main
 from core.errors import InputError
-from scenes.cli import main
 from scenes.library import path_for
 from scenes.plan import make_plan
 from scenes.scene import load_scene
@@ -96,8 +96,8 @@ def test_cache_hit(tmp_path, capsys):
 
 def test_the_reduce_command_asks_for_the_planned_body(tmp_path):
     """The printed `nomo reduce ... --set` arguments give the body file the plan hashed."""
+    from cli.commands.reduce_cmd import _overrides
     from reduction.body_file import load_body_file
-    from scenes.commands.reduce_cmd import _overrides
 
     s = load_scene(path_for("solar_array_deployment"))
     for b in make_plan(s, "yoke5frm_panel5frm", str(tmp_path)).bodies[:2]:

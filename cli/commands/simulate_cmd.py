@@ -5,9 +5,9 @@ import os
 
 from mpi4py import MPI
 
+from cli.console import Console
 from core.errors import InputError
 from core.parallel import run_on_root
-from scenes.console import Console
 
 
 def register(sub) -> None:
@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from scenes.commands.reduce_cmd import _overrides
+    from cli.commands.reduce_cmd import _overrides
     from scenes.library import resolve
     from scenes.plan import make_plan
     from scenes.simulate import ensure_modal_data, load_scene_with

@@ -23,7 +23,7 @@ from core.errors import InputError, NomoError
 
 
 def _parser() -> argparse.ArgumentParser:
-    from scenes.commands import (
+    from cli.commands import (
         demo_cmd,
         info_cmd,
         mesh_cmd,

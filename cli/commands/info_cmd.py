@@ -5,9 +5,9 @@ import os
 
 from mpi4py import MPI
 
+from cli.commands.common import add_material_argument, parse_materials
+from cli.console import Console
 from core.errors import InputError
-from scenes.commands.common import add_material_argument, parse_materials
-from scenes.console import Console
 
 
 def register(sub) -> None:
@@ -22,7 +22,7 @@ def register(sub) -> None:
 def run(args) -> int:
     con = Console(MPI.COMM_WORLD, quiet=True)
     if args.system:
-        from scenes.system_info import format_info, system_info
+        from cli.system_info import format_info, system_info
 
         info = system_info()
         con.json(info) if args.json else con.out(format_info(info))

@@ -12,7 +12,7 @@ import os
 
 from mpi4py import MPI
 
-from scenes.console import Console
+from cli.console import Console
 
 DEMO_SCENE = "solar_array_deployment"
 DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployment needs the modes, not stresses
@@ -28,8 +28,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from scenes.commands import simulate_cmd
-    from scenes.system_info import format_info, system_info
+    from cli.commands import simulate_cmd
+    from cli.system_info import format_info, system_info
 
     con = Console(MPI.COMM_WORLD)
     con.out(f"nomo demo: the {DEMO_SCENE.replace('_', ' ')} scene on a coarse mesh (mesh.size = {DEMO_MESH_SIZE} m)")

@@ -8,9 +8,9 @@ import time
 
 from mpi4py import MPI
 
+from cli.console import Console
 from core.errors import InputError
 from core.parallel import run_on_root
-from scenes.console import Console
 
 
 def register(sub) -> None:

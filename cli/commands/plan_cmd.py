@@ -1,7 +1,7 @@
 """`nomo plan SCENE.toml`: what a scene's effects need computed (meshes, modal data) and what is cached."""
 from __future__ import annotations
 
-from scenes.console import Console
+from cli.console import Console
 
 
 def register(sub) -> None:

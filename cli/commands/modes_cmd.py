@@ -5,9 +5,9 @@ import os
 
 from mpi4py import MPI
 
+from cli.commands.common import add_material_argument, parse_materials
+from cli.console import Console
 from core.errors import InputError
-from scenes.commands.common import add_material_argument, parse_materials
-from scenes.console import Console
 
 
 def register(sub) -> None:

@@ -1,8 +1,8 @@
 """`nomo mesh`: write a parametric mesh to a .msh file."""
 from __future__ import annotations
 
+from cli.console import Console
 from core.errors import InputError
-from scenes.console import Console
 
 
 def register(sub) -> None:

@@ -7,8 +7,8 @@ import sys
 
 from mpi4py import MPI
 
+from cli.console import Console
 from core.errors import InputError
-from scenes.console import Console
 
 
 def register(sub) -> None:

@@ -130,6 +130,7 @@ class CentreLine:
 
     @property
     def length(self) -> float:
+        """Total length of the centre line in m: the sum of its segments' lengths."""
         return float(sum(s.length for s in self.segments))
 
 

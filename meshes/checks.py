@@ -67,6 +67,7 @@ class MeshReport:
     quality_measure: str = QUALITY_MEASURE
 
     def summary(self) -> str:
+        """One line: cells, type, order, nodes, volumes and surfaces with their counts, worst quality."""
         vols = ", ".join(f"{k} ({n} cells)" for k, (_, n) in self.volumes.items())
         surfs = ", ".join(f"{k} ({n})" for k, (_, n) in self.surfaces.items())
         return (

@@ -35,6 +35,7 @@ def entities_in_box(dim: int, lo: Sequence[float], hi: Sequence[float], tol: flo
 
 
 def set_global_size(size: float) -> None:
+    """Make ``size`` (m) the maximum element size, with no minimum and no size from points, curvature or boundary."""
     gmsh.option.setNumber("Mesh.MeshSizeMin", 0.0)
     gmsh.option.setNumber("Mesh.MeshSizeMax", size)
     gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)

@@ -34,7 +34,9 @@ class MeshOptions:
             raise InputError(f"mesh option `refine` = {self.refine!r}: must lie in (0, 1] (1 = no local refinement)")
 
     def with_(self, **changes) -> "MeshOptions":
+        """A copy with the given fields changed (validated again)."""
         return replace(self, **changes)
 
     def size_or(self, default: float) -> float:
+        """The element size in m: ``size``, or ``default`` when it is None."""
         return default if self.size is None else self.size

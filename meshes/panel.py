@@ -159,17 +159,20 @@ class PanelDims:
         return (xf - lf / 2, yc - tf / 2, xf + lf / 2, yc + tf / 2)
 
     def marker(self) -> tuple[float, float, float, float]:
+        """The centre marker's square (x0, y0, x1, y1) in m in the layout plane, centred on the panel."""
         h = self.marker_size / 2
         return (self.length / 2 - h, self.width / 2 - h, self.length / 2 + h, self.width / 2 + h)
 
     # -- closed forms -------------------------------------------------------
     def volumes(self) -> dict[str, float]:
+        """Closed-form volume in m^3 per physical volume: the plate, and the brackets plus flanges."""
         plate = self.length * self.width * self.thickness
         brackets = 4 * self.bracket_width * self.bracket_length * self.thickness
         flanges = 2 * self.flange_length * self.flange_thickness * self.flange_height
         return {PLATE_MATERIAL: plate, APPENDAGE_MATERIAL: brackets + flanges}
 
     def patches(self) -> dict[str, Patch]:
+        """Closed-form Patch (area, centroid, outward normal) of every interface patch, by name."""
         L, W, t = self.length, self.width, self.thickness
         bl, ft, fh = self.bracket_length, self.flange_thickness, self.flange_height
         seat = self.bracket_width * t

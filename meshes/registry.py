@@ -60,14 +60,17 @@ class BuilderSpec:
 
     @property
     def builder(self):
+        """The builder function ``module.function`` (importing the module)."""
         return self._attribute(self.function)
 
     @property
     def interfaces(self) -> tuple[str, ...]:
+        """The interface patches the builder tags: the module's ``INTERFACES`` (this builder's entry if keyed)."""
         return tuple(self._attribute("INTERFACES"))
 
     @property
     def defaults(self) -> dict:
+        """A copy of the builder's default parameters: the module's ``DEFAULTS`` (this builder's entry if keyed)."""
         return dict(self._attribute("DEFAULTS"))
 
     @property

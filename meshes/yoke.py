@@ -150,9 +150,11 @@ class YokeDims:
         return blocks + legs + crossbar
 
     def volumes(self) -> dict[str, float]:
+        """Closed-form volume in m^3 of the physical volume: layout area × bar height."""
         return {MATERIAL: self.area() * self.bar_height}
 
     def patches(self) -> dict[str, Patch]:
+        """Closed-form Patch (area, centroid, outward normal) of every hinge seat, by name."""
         seat = self.seat_width * self.bar_height
         zc = self.bar_height / 2
         return {

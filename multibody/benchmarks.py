@@ -70,6 +70,7 @@ def time_chain(n_panels: int, n_modes: int, t_end: float = 2.0, dt: float = 1e-3
 
 
 def main(argv=None) -> int:
+    """Command line: time the panel chain for every --modes × --panels combination and print a table; returns 0."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--panels", type=int, nargs="+", default=[1, 4])
     ap.add_argument("--modes", type=int, nargs="+", default=[10])

@@ -45,10 +45,12 @@ class Marker:
 
     @property
     def label(self) -> str:
+        """"<body>.<marker>" ("ground.<marker>" on the ground), for messages."""
         return f"{self.body.name if self.body is not None else 'ground'}.{self.name}"
 
     @property
     def definition(self) -> MarkerDef:
+        """The marker's MarkerDef: the body's entry, or on the ground the fixed point with no modes (6, 0)."""
         if self.body is None:
             return MarkerDef(np.asarray(self.point, dtype=float), np.zeros((6, 0)))
         return self.body.markers[self.name]
@@ -103,10 +105,12 @@ class Body:
 
     @property
     def n_modes(self) -> int:
+        """Number m of modal coordinates (0: rigid)."""
         return self.inertia.n_modes
 
     @property
     def flexible(self) -> bool:
+        """Whether the body has modal coordinates (m > 0)."""
         return self.n_modes > 0
 
     def marker(self, name: str, point=None) -> Marker:
@@ -133,6 +137,10 @@ class Ground:
         self.markers: dict[str, Marker] = {}
 
     def marker(self, name: str, point=(0.0, 0.0, 0.0), orientation=None) -> Marker:
+        """A fixed ground marker ``name`` at ``point`` (m, inertial) with ``orientation`` (3, 3; default identity).
+
+        The marker is stored in ``ground.markers`` under its name (a later call with the same name replaces it).
+        """
         p = np.asarray(point, dtype=float).reshape(3)
         R = np.eye(3) if orientation is None else np.asarray(orientation, dtype=float)
         if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-10) or np.linalg.det(R) < 0:

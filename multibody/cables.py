@@ -120,6 +120,7 @@ class CableLoop:
 
     # ---------------------------------------------------------------- force element
     def evaluate(self, t, state):
+        """The generalized force (n_w,) of the tension T on every strand's markers; zero when slack."""
         geo, L, Ld = self._strands(state)
         T = self._raw(L, Ld)
         f = np.zeros(state.n_w)

@@ -110,13 +110,16 @@ class BodyGroup:
             self.M[:, 6:, 6:] = self.Mqq
 
     def key(self):
+        """(m, damped, second_order) of the group's bodies: the effects they share."""
         return (self.m, self.damped, self.second_order)
 
     # ------------------------------------------------------------ views
     def x_blocks(self, x: np.ndarray) -> np.ndarray:
+        """The group's part of x as a view (nb, 7 + m): rows (r, p, q) of each body."""
         return x[self.x_slice].reshape(self.nb, self.nx)
 
     def w_blocks(self, w: np.ndarray) -> np.ndarray:
+        """The group's part of w as a view (nb, 6 + m): rows (v, ω, q̇) of each body."""
         return w[self.w_slice].reshape(self.nb, self.n)
 
     # ------------------------------------------------------------ evaluation

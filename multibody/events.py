@@ -29,6 +29,8 @@ from typing import Callable
 
 @dataclass
 class Event:
+    """A watched function of (t, state), its action and how its sign changes are located (see the module docstring)."""
+
     name: str
     function: Callable
     action: Callable | None = None

@@ -32,10 +32,14 @@ from core.errors import InputError
 
 @runtime_checkable
 class ForceElement(Protocol):
+    """The protocol of a force element: ``name``, ``markers`` and ``evaluate`` (see the module docstring)."""
+
     name: str
     markers: tuple
 
-    def evaluate(self, t: float, state) -> np.ndarray: ...
+    def evaluate(self, t: float, state) -> np.ndarray:
+        """The generalized force (n_w,) on the system's velocities w at time t (s)."""
+        ...
 
 
 def _as_function(value, name: str, what: str) -> Callable[[float], np.ndarray] | None:
@@ -78,10 +82,12 @@ class MarkerLoad:
         return F, M
 
     def evaluate(self, t, state):
+        """The generalized force (n_w,) of the force and torque at the marker at time t (s)."""
         F, M = self._loads(t, state)
         return state.generalized_force(self.marker, F, M)
 
     def marker_loads(self, t, state):
+        """[(marker, F, M)]: the inertial force (N) and torque (N·m) at time t (zeros for the one not given)."""
         F, M = self._loads(t, state)
         return [(self.marker, np.zeros(3) if F is None else F, np.zeros(3) if M is None else M)]
 
@@ -104,6 +110,7 @@ class SpringDamper:
         self.free_length = None if free_length is None else float(free_length)
 
     def initialise(self, state) -> None:
+        """Set the free length ℓ₀ to the current marker distance (m) if it was not given."""
         if self.free_length is None:
             d = state.marker(self.marker2).position - state.marker(self.marker1).position
             self.free_length = float(np.linalg.norm(d))
@@ -119,21 +126,28 @@ class SpringDamper:
         return m1, m2, n, ell, float(n @ (m2.velocity - m1.velocity))
 
     def tension(self, t, state) -> float:
+        """T = k (ℓ − ℓ₀) + c ℓ̇ + T₀ (N); positive pulls the markers together."""
         _, _, _, ell, rate = self._geometry(state)
         return self.k * (ell - self.free_length) + self.c * rate + self.T0
 
     def evaluate(self, t, state):
+        """The generalized force (n_w,): T n at marker 1 and −T n at marker 2, n the unit vector from 1 to 2."""
         m1, m2, n, ell, rate = self._geometry(state)
         T = self.k * (ell - self.free_length) + self.c * rate + self.T0
         f = state.generalized_force(self.marker1, T * n)
         return state.generalized_force(self.marker2, -T * n, out=f)
 
     def marker_loads(self, t, state):
+        """[(marker, F, M)]: T n (N) at marker 1, −T n at marker 2, zero moments."""
         _, _, n, ell, rate = self._geometry(state)
         T = self.k * (ell - self.free_length) + self.c * rate + self.T0
         return [(self.marker1, T * n, np.zeros(3)), (self.marker2, -T * n, np.zeros(3))]
 
     def jacobian(self, t, state):
+        """(K, C), dense (n_w, n_w): K = Jᵀ (k n nᵀ + (T/ℓ)(I − n nᵀ)) J, C = c Jᵀ n nᵀ J.
+
+        J (3, n_w) maps δw to δ(p₂ − p₁); the derivatives of the marker Jacobians are left out.
+        """
         m1, m2, n, ell, rate = self._geometry(state)
         T = self.k * (ell - self.free_length) + self.c * rate + self.T0
         nw = state.n_w
@@ -146,6 +160,7 @@ class SpringDamper:
         return J.T @ Kl @ J, self.c * (J.T @ np.outer(n, n) @ J)
 
     def potential_energy(self, t, state) -> float:
+        """½ k (ℓ − ℓ₀)² + T₀ ℓ (J)."""
         _, _, _, ell, _ = self._geometry(state)
         return 0.5 * self.k * (ell - self.free_length) ** 2 + self.T0 * ell
 
@@ -169,14 +184,17 @@ class RotationalSpringDamper:
         self.rest_angle = None if rest_angle is None else float(rest_angle)
 
     def initialise(self, state) -> None:
+        """Set the rest angle φ₀ to the joint's current angle (rad) if it was not given."""
         if self.rest_angle is None:
             self.rest_angle = state.joint_angle(self.joint)
 
     def torque(self, t, state) -> float:
+        """τ = −k (φ − φ₀) − c φ̇ + τ₀ (N·m) on side 2 about the joint axis."""
         return (-self.k * (state.joint_angle(self.joint) - self.rest_angle)
                 - self.c * state.joint_angle_rate(self.joint) + self.tau0)
 
     def evaluate(self, t, state):
+        """The generalized force (n_w,) of τ about the joint axis on side 2 and −τ on side 1."""
         tau = self.torque(t, state)
         f = np.zeros(state.n_w)
         for cols, row in state.joint_axis_jacobian(self.joint):
@@ -184,6 +202,7 @@ class RotationalSpringDamper:
         return f
 
     def jacobian(self, t, state):
+        """(K, C) = (k a aᵀ, c a aᵀ), dense (n_w, n_w), with a = ∂φ/∂w the joint axis row."""
         nw = state.n_w
         a = np.zeros(nw)
         for cols, row in state.joint_axis_jacobian(self.joint):
@@ -192,12 +211,14 @@ class RotationalSpringDamper:
         return self.k * aa, self.c * aa
 
     def marker_loads(self, t, state):
+        """[(marker, F, M)]: moments −τ z₁ on marker 1 and τ z₁ on marker 2 (N·m), zero forces."""
         tau = self.torque(t, state)
         _, F1, _, _ = state.joint_frames(self.joint)
         z = F1[:, 2]
         return [(self.joint.marker1, np.zeros(3), -tau * z), (self.joint.marker2, np.zeros(3), tau * z)]
 
     def potential_energy(self, t, state) -> float:
+        """½ k (φ − φ₀)² − τ₀ (φ − φ₀) (J)."""
         dphi = state.joint_angle(self.joint) - self.rest_angle
         return 0.5 * self.k * dphi ** 2 - self.tau0 * dphi
 
@@ -210,4 +231,5 @@ class ConstantTorque(RotationalSpringDamper):
         super().__init__(name, joint, 0.0, 0.0, torque=torque)
 
     def jacobian(self, t, state):
+        """None: a constant torque adds nothing to the iteration matrix."""
         return None

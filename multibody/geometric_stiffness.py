@@ -32,6 +32,8 @@ _AXES = "xyz"
 
 @dataclass(frozen=True)
 class LoadCase:
+    """A unit load case of /geometric_stiffness: its name, kind, interface and component index."""
+
     name: str
     kind: str                 # "interface" | "acceleration" | "angular_acceleration" | "omega"
     interface: str = ""
@@ -74,6 +76,7 @@ class GeometricStiffening:
 
     @classmethod
     def from_modal_data(cls, data, sel: np.ndarray):
+        """The unit matrices of a modal data file for the modes ``sel`` (indices into the file's modes)."""
         src = data.source or "modal data"
         names = data.geometric_stiffness_cases
         if not names:
@@ -86,6 +89,7 @@ class GeometricStiffening:
 
     @property
     def n_modes(self) -> int:
+        """Number m of modes of the matrices."""
         return int(self.matrices.shape[1])
 
     def loads(self, interface_loads: dict, a0: np.ndarray, alpha: np.ndarray, omega: np.ndarray) -> np.ndarray:

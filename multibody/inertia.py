@@ -55,6 +55,7 @@ class BodyInertia:
 
     @property
     def n_modes(self) -> int:
+        """Number m of modes (0: rigid)."""
         return int(self.modal_mass.shape[0])
 
     @property

@@ -291,6 +291,7 @@ class GeneralizedAlpha:
         self._last = self._prev_last
 
     def accepted_state(self) -> State:
+        """A State of the current (last accepted) t, x, w, ẇ and λ; it shares the integrator's arrays."""
         return State(self.system, self.t, self.x, self.w, self.wd, self.lam)
 
     # ================================================================ events

@@ -74,6 +74,7 @@ class Joint:
 
     @property
     def markers(self):
+        """(marker1, marker2)."""
         return (self.marker1, self.marker2)
 
     def define_frames(self, Q1: np.ndarray, Q2: np.ndarray) -> None:
@@ -190,6 +191,7 @@ class SphericalJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g = p₂ − p₁ (k, 3), c1 = [−I, 0], c2 = [I, 0] (k, 3, 6)."""
         c1, c2 = _rows(len(joints), 3, 3)
         return p2 - p1, c1, c2
 
@@ -208,6 +210,7 @@ class PointJoint(SphericalJoint):
 
     @classmethod
     def for_components(cls, comps: tuple) -> type:
+        """The PointJoint subclass that holds ``comps`` (a tuple of "x", "y", "z"), made once and cached."""
         if comps not in PointJoint._classes:
             idx = np.array([_AXES.index(c) for c in comps], dtype=int)
             PointJoint._classes[comps] = type(f"PointJoint_{''.join(comps)}", (PointJoint,),
@@ -217,6 +220,7 @@ class PointJoint(SphericalJoint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g = (p₂ − p₁) in the held components (k, ne), c1, c2 (k, ne, 6) with −1 / +1 there."""
         k, idx = len(joints), cls._index
         ne = len(idx)
         c1, c2 = np.zeros((k, ne, 6)), np.zeros((k, ne, 6))
@@ -249,6 +253,7 @@ class RevoluteJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g (k, 5) = (p₂ − p₁; z₁·x₂, z₁·y₂), c1, c2 (k, 5, 6)."""
         k = len(joints)
         g = np.empty((k, 5))
         g[:, 0:3] = p2 - p1
@@ -275,6 +280,7 @@ class PinnedRevoluteJoint(RevoluteJoint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g = p₂ − p₁ (k, 3), c1 = [−I, 0], c2 = [I, 0] (k, 3, 6); the axis is held elsewhere."""
         c1, c2 = _rows(len(joints), 3, 3)
         return p2 - p1, c1, c2
 
@@ -289,6 +295,7 @@ class InlineJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g (k, 2) = (d·x₁, d·y₁) with d = p₂ − p₁, c1, c2 (k, 2, 6)."""
         k = len(joints)
         g = np.empty((k, 2))
         c1, c2 = _rows(k, 2, 0)
@@ -304,6 +311,7 @@ class FixedJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g (k, 6) = (p₂ − p₁; x₁·y₂, y₁·z₂, z₁·x₂), c1, c2 (k, 6, 6)."""
         k = len(joints)
         g = np.empty((k, 6))
         g[:, 0:3] = p2 - p1
@@ -321,6 +329,7 @@ class PrismaticJoint(Joint):
 
     @classmethod
     def batch_equations(cls, joints, t, p1, F1, p2, F2):
+        """k joints: g (k, 5) = (x₁·y₂, y₁·z₂, z₁·x₂; d·x₁, d·y₁) with d = p₂ − p₁, c1, c2 (k, 5, 6)."""
         k = len(joints)
         g = np.empty((k, 5))
         c1, c2 = _rows(k, 5, 0)

@@ -102,6 +102,7 @@ class Latch:
         return self.spring.torque(t, state) if self.engaged else 0.0
 
     def evaluate(self, t, state):
+        """The generalized force (n_w,) of the locking spring once engaged; before, a shared zero vector."""
         if self.engaged:
             return self.spring.evaluate(t, state)
         if self._zeros.shape[0] != state.n_w:
@@ -109,10 +110,13 @@ class Latch:
         return self._zeros
 
     def jacobian(self, t, state):
+        """The locking spring's (K, C) once engaged; None before."""
         return self.spring.jacobian(t, state) if self.engaged else None
 
     def marker_loads(self, t, state):
+        """The locking spring's [(marker, F, M)] once engaged; [] before."""
         return self.spring.marker_loads(t, state) if self.engaged else []
 
     def potential_energy(self, t, state) -> float:
+        """½ k (φ − angle)² (J) once engaged; 0 before."""
         return self.spring.potential_energy(t, state) if self.engaged else 0.0

@@ -31,6 +31,11 @@ class ValidityWarning(UserWarning):
 
 @dataclass
 class ValidityMonitor:
+    """Limits of the validity checks and what they found (see the module docstring).
+
+    findings: [(t, body, kind, value, limit)]; maxima: {body: {"displacement", "rotation", "load_factor"}}.
+    """
+
     every: int = 10
     displacement_fraction: float = 0.05
     rotation_limit: float = 0.1
@@ -40,6 +45,10 @@ class ValidityMonitor:
     _warned: set = field(default_factory=set)
 
     def check(self, state, system) -> None:
+        """Check every flexible body at ``state``: update the maxima, record findings and warn once per kind.
+
+        The caller decides when to check (the integrator: every ``every`` accepted steps).
+        """
         loads = None
         for b in system.bodies:
             if not b.flexible:

@@ -68,29 +68,36 @@ class JointMotor(Joint):
     # the joint frames are the driven joint's (one hinge): read through, never stored
     @property
     def frame1(self):
+        """Joint frame of side 1 in its marker's axes (3, 3): the driven joint's."""
         return self.joint.frame1
 
     @frame1.setter
     def frame1(self, value):
+        """Ignored: the frames are the driven joint's."""
         pass
 
     @property
     def frame2(self):
+        """Joint frame of side 2 in its marker's axes (3, 3): the driven joint's."""
         return self.joint.frame2
 
     @frame2.setter
     def frame2(self, value):
+        """Ignored: the frames are the driven joint's."""
         pass
 
     @property
     def frames_defined(self):
+        """Whether the driven joint's frames are defined."""
         return self.joint.frames_defined
 
     @frames_defined.setter
     def frames_defined(self, value):
+        """Ignored: the frames are the driven joint's."""
         pass
 
     def define_frames(self, Q1, Q2) -> None:
+        """Define the driven joint's frames from Q1, Q2 unless they are defined already."""
         if not self.joint.frames_defined:
             self.joint.define_frames(Q1, Q2)
 
@@ -130,6 +137,7 @@ class JointMotor(Joint):
 
     # ---------------------------------------------------------------- equations
     def equations(self, t, p1, F1, p2, F2):
+        """g = φ − φ_p(t) (1,) with φ unwrapped onto the branch nearest φ_p, c1 = [0, −z₁], c2 = [0, z₁] (1, 6)."""
         target = self.initial_angle + self.profile_angle(t)
         phi = math.atan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0])
         phi += 2.0 * math.pi * round((target - phi) / (2.0 * math.pi))

@@ -125,6 +125,7 @@ class PulleyLoop:
 
     # ------------------------------------------------------------------ force element
     def evaluate(self, t, state):
+        """The generalized force (n_w,): the hinge torques of T₊ − T₋ and the pull T₊ + T₋ on the pulley markers."""
         tp, tm = self.tensions(t, state)
         f = -(tp - tm) * self._axis_row(state)
         _, _, n, _ = self._pull(state)
@@ -135,6 +136,11 @@ class PulleyLoop:
         return f
 
     def jacobian(self, t, state):
+        """(K, C), dense (n_w, n_w): k v vᵀ and c v vᵀ per taut run (v = b ± a), plus the pull's transverse term.
+
+        b = ∂d/∂w (pulley distance), a the hinge rows r₁ ∂φ₁/∂w − r₂ ∂φ₂/∂w; the transverse term is
+        (T₊ + T₋)/d Jᵀ (I − n nᵀ) J.
+        """
         tp, tm = self.tensions(t, state)
         a = self._axis_row(state)
         m1, m2, n, ell = self._pull(state)
@@ -156,6 +162,7 @@ class PulleyLoop:
         return K, C
 
     def marker_loads(self, t, state):
+        """[(marker, F, M)]: the hinge torques (N·m) on both markers of each joint and the pull (N) on the pulleys."""
         tp, tm = self.tensions(t, state)
         _, _, n, _ = self._pull(state)
         loads = []

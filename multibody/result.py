@@ -19,6 +19,7 @@ class Counters:
     event_trials: int = 0             # re-taken steps while locating events
 
     def as_dict(self) -> dict:
+        """The counters as {name: int}."""
         return dict(self.__dict__)
 
 
@@ -57,6 +58,7 @@ class SimulationResult:
 
     @property
     def ms_per_step(self) -> float:
+        """Wall time per accepted step (ms)."""
         return 1e3 * self.wall_time / max(self.counters.steps, 1)
 
     def body(self, name: str) -> dict:
@@ -66,6 +68,7 @@ class SimulationResult:
         return {"r": X[:, 0:3], "p": X[:, 3:7], "q": X[:, 7:], "v": W[:, 0:3], "omega": W[:, 3:6], "qd": W[:, 6:]}
 
     def summary(self) -> str:
+        """One line: steps, Newton iterations, evaluations, factorizations, rejections, constraint drift, ms/step."""
         c = self.counters
         return (f"{c.steps} steps of {self.dt:g} s (rho_inf {self.rho_inf:g}), {c.newton_iterations} Newton "
                 f"iterations, {c.residual_evaluations} residuals, {c.jacobian_evaluations} iteration matrices, "

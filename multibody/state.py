@@ -29,6 +29,7 @@ class BodyState:
 
     @property
     def omega_inertial(self) -> np.ndarray:
+        """Angular velocity A ω in the inertial frame (rad/s), shape (3,)."""
         return self.A @ self.omega
 
 
@@ -65,9 +66,11 @@ class State:
 
     @property
     def n_w(self) -> int:
+        """Number of velocity coordinates (length of w)."""
         return self.w.shape[0]
 
     def copy(self) -> "State":
+        """An independent State: copies of x, w, ẇ and λ (kinematics recomputed on demand)."""
         return State(self.system, self.t, self.x.copy(), self.w.copy(), self.wd.copy(), self.lam.copy())
 
     # -------------------------------------------------------------- caches

@@ -38,12 +38,15 @@ class Lattice:
 
     @property
     def n_dofs(self) -> int:
+        """Number of DOFs, 3 per node."""
         return 3 * self.nodes.shape[0]
 
     def mass_matrix(self) -> np.ndarray:
+        """Lumped mass matrix (3n, 3n), kg: each node's mass on its three DOFs."""
         return np.diag(np.repeat(self.masses, 3))
 
     def stiffness_matrix(self) -> np.ndarray:
+        """Stiffness matrix (3n, 3n), N/m, node-major: per bar (EA/L) e eᵀ blocks."""
         n = self.n_dofs
         K = np.zeros((n, n))
         for (i, j), ea in zip(self.bars, self.EA):

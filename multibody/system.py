@@ -66,6 +66,7 @@ class System:
 
     # ================================================================ building
     def add_body(self, body: Body) -> Body:
+        """Add a body (its name must be unique); returns it."""
         if not isinstance(body, Body):
             raise InputError(f"add_body: {body!r} is not a Body (use rigid_body(...) or flexible_body(...))")
         if any(b.name == body.name for b in self.bodies):
@@ -75,6 +76,7 @@ class System:
         return body
 
     def add_joint(self, joint: Joint) -> Joint:
+        """Add a joint (its name must be unique); returns it."""
         if not isinstance(joint, Joint):
             raise InputError(f"add_joint: {joint!r} is not a Joint")
         if any(j.name == joint.name for j in self.joints):
@@ -84,6 +86,7 @@ class System:
         return joint
 
     def add_force(self, force):
+        """Add a force element (an object with ``markers`` and ``evaluate``; multibody/forces.py); returns it."""
         if not (hasattr(force, "evaluate") and hasattr(force, "markers")):
             raise InputError(f"add_force: {force!r} is not a force element (needs name, markers and "
                              "evaluate(t, state); multibody/forces.py)")
@@ -92,6 +95,7 @@ class System:
         return force
 
     def add_event(self, event):
+        """Add an event (multibody.events.Event); returns it."""
         self.events.append(event)
         return event
 
@@ -102,6 +106,7 @@ class System:
         return marker
 
     def body(self, body) -> Body:
+        """The body of this system given as a Body or by name."""
         if isinstance(body, Body):
             if not any(b is body for b in self.bodies):
                 raise InputError(f"body '{body.name}' is not part of this system")
@@ -312,18 +317,22 @@ class System:
 
     @property
     def length_scale(self) -> float:
+        """The largest body size (m): the length the constraint tolerances are relative to."""
         return max(b.size for b in self.bodies)
 
     # ================================================================ locations
     def marker_location(self, marker):
+        """(group index, index in the group's marker set or None when the marker is not registered)."""
         gi = self.body_location[id(marker.body)][0]
         return gi, self._marker_index.get((marker.body.name, marker.name), (gi, None))[1]
 
     def single_marker(self, marker, x, A):
+        """(p (1, 3), Q (1, 3, 3), J (1, 6, n)) of one marker at x, with A (nb, 3, 3) of its body's group."""
         gi = self.body_location[id(marker.body)][0]
         return MarkerSet(self.groups[gi], [marker]).evaluate(x, A)
 
     def marker_columns(self, marker):
+        """Indices into w (6 + m,) of the velocity block of the marker's body."""
         gi, i = self.body_location[id(marker.body)]
         g = self.groups[gi]
         return g.w_slice.start + i * g.n + np.arange(g.n)
@@ -562,6 +571,7 @@ class System:
 
     # ================================================================ angles
     def track_angle(self, joint, phi: float) -> None:
+        """Start tracking a revolute joint's angle with ``phi`` (rad) as the reference for unwrapping."""
         self.angle_memory[id(joint)] = float(phi)
         self._tracked_angles[id(joint)] = joint
 

@@ -85,6 +85,11 @@ class DampingSpec:
 
 @dataclass(frozen=True)
 class BodyFile:
+    """A validated body file: the reference case, what each interface carries, the frame, recipe, damping and outputs.
+
+    carries: {interface: "forces" | "forces+moments"}; text: the file as written (provenance).
+    """
+
     source: str
     title: str
     case: Case                       # mesh, degree, materials, interfaces (no supports, no loads)
@@ -114,6 +119,7 @@ def load_body_file(path: str, overrides: dict | None = None) -> BodyFile:
 
 
 def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile:
+    """Validate the parsed TOML tables ``raw`` of a body file and build its BodyFile (``source`` names it in errors)."""
     src = source
     _known(src, raw, TOP_KEYS, "the top level")
     if not raw.get("interfaces"):

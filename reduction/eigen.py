@@ -59,6 +59,7 @@ class EigenResult:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Frequencies √ω² / 2π (Hz), one per eigenvalue; 0 where ω² < 0."""
         return np.sqrt(np.clip(self.eigenvalues, 0.0, None)) / (2.0 * math.pi) * np.sign(self.eigenvalues)
 
 

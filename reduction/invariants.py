@@ -80,6 +80,7 @@ class Invariants:
 
     @property
     def n_modes(self) -> int:
+        """Number m of modes."""
         return self.modal_mass.shape[0]
 
     def arrays(self) -> dict[str, np.ndarray]:

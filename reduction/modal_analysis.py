@@ -21,6 +21,11 @@ NULL_SPACE_TOL = 1e-8
 
 @dataclass
 class ModalAnalysis:
+    """The result of a modal analysis: the body, its eigenpairs, the fixed patches and timings (s).
+
+    rigid_modes: the rigid-body modes found of a free body (None when patches are fixed).
+    """
+
     body: ElasticBody
     result: EigenResult
     fixed: tuple[str, ...]
@@ -29,9 +34,11 @@ class ModalAnalysis:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Frequencies of the computed modes (Hz), ascending."""
         return self.result.frequencies_hz
 
     def mode_functions(self):
+        """The mode shapes as displacement Functions named mode_1, mode_2, ... (for output)."""
         return [self.body.function(f"mode_{i + 1}", v) for i, v in enumerate(self.result.vectors)]
 
 

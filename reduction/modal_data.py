@@ -90,31 +90,38 @@ class ModalData:
         return (path if path.startswith("/") else "/" + path) in self.datasets
 
     def attr(self, group: str, name: str, default=None):
+        """Attribute ``name`` of group ``group`` ("/", "/modes", ...), or ``default`` when absent."""
         return self.attrs.get(group, {}).get(name, default)
 
     @property
     def n_modes(self) -> int:
+        """Number m of modes (the length of /modes/frequencies_hz)."""
         return int(self["/modes/frequencies_hz"].shape[0])
 
     @property
     def n_nodes(self) -> int:
+        """Number n of mesh nodes (rows of /mesh/node_coordinates)."""
         return int(self["/mesh/node_coordinates"].shape[0])
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Mode frequencies (Hz), shape (m,)."""
         return self["/modes/frequencies_hz"]
 
     @property
     def kinds(self) -> list[str]:
+        """The kind of every mode (/modes/kinds as str), length m."""
         return [str(k) for k in self["/modes/kinds"]]
 
     @property
     def interfaces(self) -> list[str]:
+        """Names of the interfaces under /interfaces, sorted."""
         names = {p.split("/")[2] for p in self.datasets if p.startswith("/interfaces/")}
         return sorted(names)
 
     @property
     def geometric_stiffness_cases(self) -> list[str]:
+        """Names of the unit load cases under /geometric_stiffness, sorted."""
         return sorted(p.split("/", 2)[2] for p in self.datasets if p.startswith("/geometric_stiffness/"))
 
     def provenance(self) -> dict:

@@ -66,9 +66,11 @@ class ModeSet:
 
     @property
     def n_modes(self) -> int:
+        """Number m of vectors."""
         return len(self.vectors)
 
     def subset(self, indices) -> "ModeSet":
+        """The vectors at ``indices`` (in that order) with their kinds, frequencies and generators."""
         idx = [int(i) for i in indices]
         for i in idx:
             if not 0 <= i < len(self):
@@ -77,9 +79,11 @@ class ModeSet:
                        frequencies_hz=self.frequencies_hz[idx], generators=tuple(self.generators[i] for i in idx))
 
     def of_kind(self, *kinds: str) -> "ModeSet":
+        """The vectors whose kind is one of ``kinds``, in order."""
         return self.subset([i for i, k in enumerate(self.kinds) if k in kinds])
 
     def concat(self, other: "ModeSet") -> "ModeSet":
+        """This set followed by ``other``; normalisation kept if both agree (else "none"), provenance merged."""
         norm = self.normalisation if self.normalisation == other.normalisation else "none"
         return ModeSet(self.vectors + other.vectors, self.kinds + other.kinds,
                        np.concatenate([self.frequencies_hz, other.frequencies_hz]),

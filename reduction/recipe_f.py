@@ -39,16 +39,20 @@ class Step:
     detail: dict
 
     def line(self) -> str:
+        """One report line: "name: key = value, ..." (floats to 5 digits, long lists shortened)."""
         return f"{self.name}: " + ", ".join(f"{k} = {_short(v)}" for k, v in self.detail.items())
 
 
 @dataclass(frozen=True)
 class RecipeResult:
+    """Model F's mode set, the steps of the recipe and the vectors dropped on the way."""
+
     modes: ModeSet
     steps: tuple[Step, ...]
     dropped: tuple[Dropped, ...] = field(default=())
 
     def report(self) -> str:
+        """The steps, one line each."""
         return "\n".join(s.line() for s in self.steps)
 
 

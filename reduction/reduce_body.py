@@ -38,6 +38,11 @@ UNITS = {"length": "m", "mass": "kg", "time": "s", "force": "N", "frequency": "H
 
 @dataclass
 class Reduction:
+    """The outcome of reduce_body: a JSON-ready summary, the modal data (rank 0 only), timings (s).
+
+    model and modes: the reference model (K, M, interfaces) and the final mode set, for checks.
+    """
+
     summary: dict
     data: ModalData | None = None        # rank 0 only
     timings: dict = field(default_factory=dict)

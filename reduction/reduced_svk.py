@@ -63,6 +63,7 @@ class ReducedSVK:
 
     @property
     def n_modes(self) -> int:
+        """Number m of modes."""
         return self.k1.shape[0]
 
     def _q(self, q) -> np.ndarray:

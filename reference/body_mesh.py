@@ -62,11 +62,6 @@ def _physical_names(gmsh) -> tuple[dict[str, int], dict[str, int]]:
     return volumes, surfaces
 
 
-def _run_on_root(comm, root_work):
-    """Run root_work() on rank 0; its result or its error (as a MeshError) reaches every rank."""
-    return run_on_root(comm, root_work, error_type=MeshError)
-
-
 def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: bool = True) -> BodyMesh:
     """Build or open a gmsh model on rank 0 with ``build(gmsh)`` and distribute it.
 
@@ -87,7 +82,7 @@ def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: 
                 report = check_model(required_surfaces=tuple(required_surfaces))
             return _physical_names(gmsh) + (report,)
 
-        volumes, surfaces, report = _run_on_root(comm, root_work)
+        volumes, surfaces, report = run_on_root(comm, root_work, error_type=MeshError)  # every rank raises
         import gmsh as _g
 
         mesh, cell_tags, facet_tags = dfx.model_to_mesh(_g.model if comm.rank == 0 else None, comm, 0, gdim=3)

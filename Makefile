@@ -17,6 +17,9 @@ PYTEST_ARGS ?=
 # a file's tests stay on one worker, so module fixtures are built once). TEST_JOBS=1 runs serially.
 TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 XDIST := $(if $(filter-out 0 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile,)
+# One BLAS thread per worker when the workers fill the cores (unless the caller sets it): two workers with
+# two OpenBLAS threads each oversubscribe the 2 cores (make test-portability tests 1 and 2 threads on purpose).
+BLAS1 := $(if $(XDIST),OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1},)
 
 .PHONY: all setup deb venv demo test test-mpi test-slow test-portability lint bench clean
 
@@ -63,11 +66,11 @@ demo: setup
 
 # The default suite (pyproject: -m 'not slow'); its last line is a one-line summary (tests/conftest.py).
 test: setup
-	$(PY) -m pytest $(XDIST) $(PYTEST_ARGS)
+	$(BLAS1) $(PY) -m pytest $(XDIST) $(PYTEST_ARGS)
 
 # The long runs the default suite leaves out (each builds its own inputs); CI runs them on the host release.
 test-slow: setup
-	$(PY) -m pytest -m slow $(XDIST) $(PYTEST_ARGS)
+	$(BLAS1) $(PY) -m pytest -m slow $(XDIST) $(PYTEST_ARGS)
 
 # The tests that compare 2 MPI ranks with 1 (marker `mpi`; each starts its own `mpirun -n 2`).
 test-mpi: setup

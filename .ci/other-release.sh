@@ -387,8 +387,12 @@ if (( $# == 0 )); then
     # shellcheck disable=SC2206  # PYTEST_ARGS is split on spaces, as make does
     # One pytest worker per core, as `make test` (TEST_JOBS=1: serial).
     jobs=${TEST_JOBS:-$(nproc)}
-    xdist=(); (( jobs > 1 )) && xdist=(-n "$jobs" --dist loadfile)
-    set -- python3 -m pytest -p no:cacheprovider "${xdist[@]}" ${PYTEST_ARGS:-}
+    xdist=() blas=()
+    if (( jobs > 1 )); then   # and one BLAS thread per worker, as `make test`
+        xdist=(-n "$jobs" --dist loadfile)
+        blas=(env "OPENBLAS_NUM_THREADS=${OPENBLAS_NUM_THREADS:-1}" "OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}")
+    fi
+    set -- "${blas[@]}" python3 -m pytest -p no:cacheprovider "${xdist[@]}" ${PYTEST_ARGS:-}
 fi
 log "running in $OTHER: (cd /nomo && $*)"
 t=$EPOCHREALTIME

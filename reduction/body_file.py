@@ -29,12 +29,12 @@ import os
 from dataclasses import dataclass, field
 
 from core.errors import InputError
+from core.input_checks import boolean as _bool
+from core.input_checks import known_keys as _known
+from core.input_checks import number as _number
+from core.input_checks import read_toml
+from core.input_checks import set_dotted as _set_dotted
 from reference.case import Case, parse_case
-from reference.input_checks import boolean as _bool
-from reference.input_checks import known_keys as _known
-from reference.input_checks import number as _number
-from reference.input_checks import read_toml
-from reference.input_checks import set_dotted as _set_dotted
 
 FRAMES = ("buckens", "clamped")
 CARRIES = ("forces", "forces+moments")

@@ -15,9 +15,9 @@ import tomllib
 from dataclasses import dataclass, field
 
 from core.errors import InputError
+from core.input_checks import known_keys as _known
+from core.input_checks import set_dotted as _set_dotted
 from reference.components import COMPONENTS, Support
-from reference.input_checks import known_keys as _known
-from reference.input_checks import set_dotted as _set_dotted
 from reference.materials import material
 from reference.time_functions import TimeFunction
 

@@ -13,9 +13,9 @@ import os
 from dataclasses import dataclass, field
 
 from core.errors import InputError
-from reference.input_checks import known_keys as _known
-from reference.input_checks import number as _number
-from reference.input_checks import read_toml
+from core.input_checks import known_keys as _known
+from core.input_checks import number as _number
+from core.input_checks import read_toml
 
 SCENE_SCHEMA_VERSION = 1
 EFFECTS = ("flexibility", "geometric_stiffening", "second_order", "structural_damping", "gravity")

@@ -35,7 +35,7 @@ def load_scene_with(path: str, overrides: dict | None = None, body_overrides: di
     body-file overrides (so they reach the plan's content hashes and `nomo reduce --set`)."""
     import dataclasses
 
-    from reference.input_checks import read_toml, set_dotted
+    from core.input_checks import read_toml, set_dotted
     from scenes.scene import parse_scene
 
     if body_overrides:

@@ -12,7 +12,7 @@ import os
 
 from mpi4py import MPI
 
-from cli.console import Console
+from core.console import Console
 
 DEMO_SCENE = "solar_array_deployment"
 DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployment needs the modes, not stresses

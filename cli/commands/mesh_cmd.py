@@ -1,7 +1,9 @@
 """`nomo mesh`: write a parametric mesh to a .msh file."""
 from __future__ import annotations
 
-from cli.console import Console
+from mpi4py import MPI
+
+from core.console import Console
 from core.errors import InputError
 
 
@@ -37,7 +39,7 @@ def mesh_options(name: str, args):
 def run(args) -> int:
     from meshes import registry
 
-    con = Console()
+    con = Console(MPI.COMM_WORLD)
     if args.name not in registry.BUILDERS:
         raise InputError(f"unknown mesh '{args.name}' (builders: {', '.join(registry.BUILDERS)})")
     if args.help_params:

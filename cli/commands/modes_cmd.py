@@ -6,7 +6,7 @@ import os
 from mpi4py import MPI
 
 from cli.commands.common import add_material_argument, parse_materials
-from cli.console import Console
+from core.console import Console
 from core.errors import InputError
 
 

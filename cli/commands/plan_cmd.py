@@ -1,7 +1,9 @@
 """`nomo plan SCENE.toml`: what a scene's effects need computed (meshes, modal data) and what is cached."""
 from __future__ import annotations
 
-from cli.console import Console
+from mpi4py import MPI
+
+from core.console import Console
 
 
 def register(sub) -> None:
@@ -23,7 +25,7 @@ def run(args) -> int:
     from scenes.plan import format_plan, make_plan
     from scenes.scene import load_scene
 
-    con = Console()
+    con = Console(MPI.COMM_WORLD)
     scene = load_scene(resolve(args.scene))
     plan = make_plan(scene, args.variant, args.cache)
     if args.json:

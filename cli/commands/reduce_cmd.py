@@ -8,8 +8,9 @@ import time
 
 from mpi4py import MPI
 
-from cli.console import Console
+from core.console import Console
 from core.errors import InputError
+from core.input_checks import parse_overrides
 from core.parallel import run_on_root
 
 
@@ -30,28 +31,13 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _overrides(items) -> dict:
-    import tomllib
-
-    out = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set '{item}': expected KEY=VALUE, e.g. --set modes.eigen=12")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = text
-    return out
-
-
 def validate(args):
     """All checks that need no mesh (the same on every rank, before any collective)."""
     from reduction.body_file import load_body_file
 
     if not args.body.endswith(".toml"):
         raise InputError(f"body file '{args.body}': expected a .toml body file (docs/body-files.md)")
-    bf = load_body_file(args.body, _overrides(args.set))
+    bf = load_body_file(args.body, parse_overrides(args.set, "modes.eigen=12"))
     out = args.output or os.path.splitext(args.body)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: the modal data file is HDF5; give a name ending in .h5")

@@ -7,8 +7,9 @@ import sys
 
 from mpi4py import MPI
 
-from cli.console import Console
+from core.console import Console
 from core.errors import InputError
+from core.input_checks import parse_overrides
 
 
 def register(sub) -> None:
@@ -24,21 +25,6 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def parse_overrides(items) -> dict:
-    import tomllib
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set {item!r}: expected KEY=VALUE, e.g. --set analysis.steps=20")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = value
-    return out
-
-
 def run(args) -> int:
     from core.files import staged_files
     from reference.analyses import runner
@@ -52,7 +38,7 @@ def run(args) -> int:
     out = args.output or os.path.splitext(args.case)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: results are HDF5; give a name ending in .h5")
-    case = load_case(args.case, parse_overrides(args.set))
+    case = load_case(args.case, parse_overrides(args.set, "analysis.steps=20"))
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
     model.output_path = out

@@ -5,7 +5,7 @@ import os
 
 from mpi4py import MPI
 
-from cli.console import Console
+from core.console import Console
 from core.errors import InputError
 from core.parallel import run_on_root
 
@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from cli.commands.reduce_cmd import _overrides
+    from core.input_checks import parse_overrides
     from scenes.library import resolve
     from scenes.plan import make_plan
     from scenes.simulate import ensure_modal_data, load_scene_with
@@ -41,7 +41,8 @@ def run(args) -> int:
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     path = resolve(args.scene)
-    scene = load_scene_with(path, _overrides(args.set), _overrides(args.body_set))
+    scene = load_scene_with(path, parse_overrides(args.set, "scene.t_end=2.0"),
+                            parse_overrides(args.body_set, "mesh.size=0.3"))
     if args.variant is not None:
         scene.with_variant(args.variant)            # checks the name before any work
     sc = scene.with_variant(args.variant)

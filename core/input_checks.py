@@ -1,12 +1,34 @@
-"""Checks shared by the TOML input files (case, body and scene files).
+"""Reading the TOML input files (case, body, scene files) and the checks they share.
 
-Each raises InputError naming the file, the key, the value and what is expected.
+Each check raises InputError naming the file, the key, the value and what is expected. Standard
+library only, so input files parse and validate where PETSc and DOLFINx are absent.
 """
 from __future__ import annotations
 
 import math
+import os
+import tomllib
 
 from core.errors import InputError
+
+__all__ = ["boolean", "known_keys", "number", "parse_overrides", "read_toml", "set_dotted"]
+
+
+def parse_overrides(items, example: str = "analysis.steps=20") -> dict:
+    """``--set KEY=VALUE`` items as {dotted key: value}; a value is read as TOML (1e3, true, [1, 2]), else kept as text.
+
+    example: a valid item for this command, shown in the error for a malformed one.
+    """
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"--set {item!r}: expected KEY=VALUE, e.g. --set {example}")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = text
+    return out
 
 
 def set_dotted(raw: dict, key: str, value) -> None:
@@ -30,6 +52,7 @@ def known_keys(src, table, keys, where) -> None:
 
 
 def number(src, where, value, *, positive=False, nonnegative=False) -> float:
+    """``value`` as a finite float (optionally > 0 or >= 0); ``where`` names the key in the error."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
     if positive and not value > 0:
@@ -40,6 +63,7 @@ def number(src, where, value, *, positive=False, nonnegative=False) -> float:
 
 
 def boolean(src, where, value) -> bool:
+    """``value``, which must be a TOML boolean; ``where`` names the key in the error."""
     if not isinstance(value, bool):
         raise InputError(f"{src}: {where} = {value!r}: must be true or false")
     return value
@@ -47,9 +71,6 @@ def boolean(src, where, value) -> bool:
 
 def read_toml(path: str, kind: str) -> tuple[dict, str]:
     """(parsed tree, text) of a TOML input file; ``kind`` names it in errors ("case file")."""
-    import os
-    import tomllib
-
     if not os.path.isfile(path):
         raise InputError(f"{kind} '{path}' does not exist")
     with open(path, "rb") as fh:

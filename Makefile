@@ -72,9 +72,15 @@ test: setup
 test-slow: setup
 	$(BLAS1) $(PY) -m pytest -m slow $(XDIST) $(PYTEST_ARGS)
 
-# The tests that compare 2 MPI ranks with 1 (marker `mpi`; each starts its own `mpirun -n 2`).
+# The MPI-relevant tests: tests/parallel in one `mpirun -n 2` (every rank runs every test on COMM_WORLD:
+# collectives, distributed solves, rank-0 errors), then the tests that compare 2 ranks with 1 (marker
+# `mpi`; each starts its own `mpirun -n 2`). OpenMPI's root and oversubscription switches: 2 ranks on
+# any core count, also as root (CI).
+MPI_ENV := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1 \
+	PRTE_MCA_rmaps_default_mapping_policy=:oversubscribe OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 test-mpi: setup
-	$(PY) -m pytest -m mpi $(PYTEST_ARGS)
+	$(MPI_ENV) timeout 900 mpirun -n 2 $(PY) -m tests.parallel $(PYTEST_ARGS)
+	$(BLAS1) $(PY) -m pytest -m mpi $(XDIST) $(PYTEST_ARGS)
 
 # The round-off-level tests under several OpenBLAS kernels and 1 and 2 BLAS threads (docs/ci.md).
 test-portability: setup

@@ -68,7 +68,8 @@ def staged_files(destinations, comm):
         yield temps
         ok = True
     finally:
-        comm.Barrier()
+        # Published only if every rank finished its part: a rank that failed leaves its files incomplete.
+        ok = all(comm.allgather(ok))
         if comm.rank == 0:
             if ok:
                 for tmp, dest in zip(temps, destinations):

@@ -1,4 +1,4 @@
-"""Nodal analyses, one module each; every ``run(model, progress) -> AnalysisResult``.
+"""Nodal analyses, one module each (transient: a package); every ``run(model, progress) -> AnalysisResult``.
 
 REGISTRY maps the case file's ``[analysis] type`` to the module's run function.
 """
@@ -11,7 +11,7 @@ _MODULES = {
     "prestressed": "reference.analyses.prestressed",
     "buckling": "reference.analyses.buckling",
     "nonlinear_static": "reference.analyses.nonlinear_static",
-    "transient": "reference.analyses.transient",
+    "transient": "reference.analyses.transient.analysis",
 }
 
 

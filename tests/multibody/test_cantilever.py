@@ -219,7 +219,7 @@ def full_bar(tmp_path_factory):
     clamped root: 12 eigenmodes + 6 static tip modes, the reference's Rayleigh pair."""
     zeta, f1, f2 = 0.02, 15.0, 100.0
     w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
-    alpha, beta = 2 * zeta * w1 * w2 / (w1 + w2), 2 * zeta / (w1 + w2)     # reference.analyses.transient
+    alpha, beta = 2 * zeta * w1 * w2 / (w1 + w2), 2 * zeta / (w1 + w2)     # reference.analyses.transient.options
     folder = tmp_path_factory.mktemp("full_bar")
     body = folder / "bar.toml"
     body.write_text(BAR_BODY.format(size=0.01, eigen=12, alpha=repr(alpha), beta=repr(beta)))

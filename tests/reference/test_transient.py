@@ -31,7 +31,8 @@ import pytest
 from mpi4py import MPI
 
 from core.errors import InputError
-from reference.analyses import transient
+from reference.analyses.transient.analysis import integrate, run
+from reference.analyses.transient.options import parse_options, rayleigh_from_ratio
 from reference.case import parse_case
 from reference.model import build_model
 from reference.prescribed_motion import rotation
@@ -82,7 +83,7 @@ def clamped():
 
 
 def settings(model, **options):
-    return transient.parse_options({"dt": 1e-4, "t_end": 1e-3, **options}, model.case.source)
+    return parse_options({"dt": 1e-4, "t_end": 1e-3, **options}, model.case.source)
 
 
 @pytest.fixture(scope="module")
@@ -219,7 +220,7 @@ def test_free_vibration_period_elongation(clamped, omega_error):
     s = settings(model, dt=dt, t_end=10.5 * T1)
     u0 = phi.copy()
     u0.scale(1e-3)
-    res = transient.integrate(model, s, u0=u0)
+    res = integrate(model, s, u0=u0)
     q = res.histories["tip"][:, k]
     tc = zero_crossings(res.steps, q)
     m = len(tc) - 1
@@ -259,7 +260,7 @@ def test_energy_conservation_undamped(support):
     model.zero_dirichlet(f)
     u0, _ = solve(model, f)
     s = settings(model, dt=2e-5, t_end=2e-2)
-    res = transient.integrate(model, s, u0=u0)
+    res = integrate(model, s, u0=u0)
     assert s.n_steps == 1000
     E = res.extra["kinetic_energy"] + res.extra["strain_energy"]
     drift = np.max(np.abs(E - E[0])) / E[0]
@@ -297,7 +298,7 @@ def test_rayleigh_decay_rate(clamped, omega_error):
     s = settings(model, dt=dt, t_end=5 * 2 * math.pi / w1, rayleigh=[alpha, beta])
     u0 = phi.copy()
     u0.scale(1e-3)
-    res = transient.integrate(model, s, u0=u0)
+    res = integrate(model, s, u0=u0)
     q = res.histories["tip"][:, k]
     c1, c2, dc, misfit = recurrence_fit(q)
     assert misfit <= s.n_steps * solve_bound(kappa_step(model, s))   # one mode, to the samples' round-off
@@ -344,7 +345,7 @@ def test_harmonic_steady_state(clamped, omega_error):
     s = settings(model, dt=dt, t_end=t_end, rayleigh=[alpha, 0.0])
     f = phi.duplicate()
     model.M.mult(phi, f)
-    res = transient.integrate(model, s, extra_loads=[(lambda t: math.sin(Om * t), f)])
+    res = integrate(model, s, extra_loads=[(lambda t: math.sin(Om * t), f)])
     t, q = res.steps, res.histories["tip"][:, k] / tip_k
     keep = t >= t_end - 3 * 2 * math.pi / Om
     A = np.column_stack([np.sin(Om * t[keep]), np.cos(Om * t[keep])])
@@ -370,7 +371,7 @@ def test_generalized_alpha_mode_matches_amplification_matrix(clamped, omega_erro
     s = settings(model, dt=dt, t_end=6 * 2 * math.pi / w1, method="generalized-alpha", rho_inf=rho)
     u0 = phi.copy()
     u0.scale(1e-3)
-    res = transient.integrate(model, s, u0=u0)
+    res = integrate(model, s, u0=u0)
     q = res.histories["tip"][60:, k]
     c1, c2, dc, misfit = recurrence_fit(q)
     assert misfit <= s.n_steps * solve_bound(kappa_step(model, s))   # one mode, to the samples' round-off
@@ -410,7 +411,7 @@ def test_prescribed_spin_up_follows_rigid_rotation():
                     prescribed=[{"interface": "root", "axis": [1, 0, 0], "angle": profile}],
                     analysis={"dt": 0.005, "t_end": T, "nonlinear": True})
     model = build_model(case, MPI.COMM_WORLD)
-    res = transient.run(model)
+    res = run(model)
     c, p = model.interfaces["tip"].centroid, model.interfaces["root"].point
     angle = case.prescribed[0].angle
     E, rho, A, I = 210e9, 7850.0, 0.02 * 0.02, 0.02**4 / 12
@@ -436,7 +437,7 @@ def test_static_start_stays_at_rest(nonlinear):
     Linear: the static solve is within β·κ(K) (κ(K) = 1.2e6 on this bar) and each of the n
     steps adds β·κ(J): ~6e-7 of the deflection. Nonlinear: Newton's static state is within
     (its tolerance + the residual floor)/λ_min(K) of the equilibrium, the floor being
-    10 × the strain round-off the analysis reports (reference/analyses/transient.py) or
+    10 × the strain round-off the analysis reports (reference/analyses/transient/system.py) or
     4ε‖K‖∞‖u‖∞; SAFETY for K_T vs K: ~2e-4. A start that is not the equilibrium of the
     loads at t = 0 (a0 ≠ 0, a time function applied) moves the tip by O(1) of itself."""
     case = bar_case(length=0.3, size=0.015)
@@ -445,7 +446,7 @@ def test_static_start_stays_at_rest(nonlinear):
     raw["analysis"] = {"type": "transient", "dt": 1e-4, "t_end": 2e-3, "initial": "static", "nonlinear": nonlinear,
                        "rtol": 1e-11}
     model = build_model(parse_case(raw, "static-start"), MPI.COMM_WORLD)
-    res = transient.run(model)
+    res = run(model)
     tip = res.histories["tip"][:, :3]
     assert np.abs(tip[0, 1]) > 1e-5
     s = settings(model, dt=1e-4, t_end=2e-3)
@@ -480,7 +481,7 @@ def test_nonlinear_agrees_with_linear_at_small_amplitude(clamped):
         raw["analysis"] = {"type": "transient", "dt": 1e-4, "t_end": 5e-3, "nonlinear": nonlinear, "newton": "keep",
                            "rayleigh": [5.0, 1e-6]}
         model = build_model(parse_case(raw, "small"), MPI.COMM_WORLD)
-        res = transient.run(model)
+        res = run(model)
         hist[nonlinear] = res.histories["tip"]
         if nonlinear:
             assert res.summary["factorizations"] <= 2
@@ -500,7 +501,7 @@ def test_linear_transient_rejects_large_prescribed_rotation():
                     analysis={"dt": 0.01, "t_end": 0.1})
     model = build_model(case, MPI.COMM_WORLD)
     with pytest.raises(InputError, match=r"reaches 1 rad .*nonlinear = true"):
-        transient.run(model)
+        run(model)
 
 
 @pytest.mark.parametrize("options, match", [
@@ -522,11 +523,11 @@ def test_linear_transient_rejects_large_prescribed_rotation():
 ])
 def test_bad_options(options, match):
     with pytest.raises(InputError, match=match):
-        transient.parse_options(options, "case.toml")
+        parse_options(options, "case.toml")
 
 
 def test_rayleigh_from_damping_ratio():
-    a, b = transient.rayleigh_from_ratio(0.02, 5.0, 50.0)
+    a, b = rayleigh_from_ratio(0.02, 5.0, 50.0)
     for f in (5.0, 50.0):
         w = 2 * math.pi * f
         assert a / (2 * w) + b * w / 2 == pytest.approx(0.02, rel=1e-14)
@@ -560,7 +561,7 @@ def test_example_two_ranks_match_one(tmp_path):
     # example's step matrix (1.5e6): 2 × 150 × β·κ(J) = 1e-4 of the tip motion (seen: 1e-9, and 1e-8 was
     # within 10× of it); a partition error (a lost ghost contribution, a load on one rank only) is O(1e-2).
     model = build_model(load_case(EXAMPLE, {"mesh.size": 0.02, "analysis.t_end": 0.15}), MPI.COMM_WORLD)
-    st = transient.parse_options(model.case.options, model.case.source)
+    st = parse_options(model.case.options, model.case.source)
     with h5py.File(out1) as f1, h5py.File(out2) as f2:
         h1, h2 = f1["interfaces/tip/u"][()], f2["interfaces/tip/u"][()]
         assert h1.shape == (151, 3)

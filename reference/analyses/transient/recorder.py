@@ -1,0 +1,185 @@
+"""What a transient run records each step, and the result it returns.
+
+Per step: the interface motions (Bᵀu, or the finite rigid fit when nonlinear), the energies
+(kinetic, strain, external work and damping dissipation by the trapezoidal rule), the Newton
+iterations, and u, v at the field steps. At the end: the fields as XDMF (one staged write, so
+the .xdmf/.h5 pair appears whole), the summary and the :class:`AnalysisResult`. Nothing is
+written before the last step: a run that fails leaves no file.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from petsc4py import PETSc
+
+from reference import dolfinx_compat as dfx
+from reference.analyses.transient.options import Settings
+from reference.analyses.transient.stepper import Stepper
+from reference.analyses.transient.system import TransientSystem
+from reference.model import ReferenceModel
+from reference.results import AnalysisResult
+
+
+class InterfaceMotions:
+    """Interface motion per step: Bᵀu (linear) or the finite rigid fit with a continuous rotation vector."""
+
+    def __init__(self, model: ReferenceModel, nonlinear: bool):
+        self.model = model
+        self.fits = None
+        if nonlinear:
+            from reference.finite_motion import PatchFit
+
+            self.fits = {name: PatchFit(model.eb, iface) for name, iface in model.interfaces.items()}
+            self.previous = {name: np.zeros(3) for name in self.fits}
+
+    def __call__(self, u: PETSc.Vec) -> dict[str, np.ndarray]:
+        if self.fits is None:
+            return {name: iface.motion(u) for name, iface in self.model.interfaces.items()}
+        out = {}
+        for name, fit_obj in self.fits.items():
+            fit = fit_obj.fit(u, self.previous[name])
+            self.previous[name] = fit.rotvec
+            out[name] = fit.motion6
+        return out
+
+
+class Recorder:
+    """Histories of a transient run (one row per step, t = 0 included) and, at the end, its result."""
+
+    def __init__(self, model: ReferenceModel, sys: TransientSystem, s: Settings):
+        self.model, self.sys, self.s = model, sys, s
+        self.motions = InterfaceMotions(model, s.nonlinear)
+        n = s.n_steps + 1
+        self.hist = {name: np.empty((n, 6)) for name in model.interfaces}
+        self.kin = np.empty(n)
+        self.strain = np.empty(n)
+        self.work = np.zeros(n)
+        self.dissip = np.zeros(n)
+        self.iterations = np.zeros(n, dtype=int)
+        self.field_steps = set(s.field_steps)
+        self.snapshots = []
+        self.damped = bool(sys.alpha_r or sys.beta_r)
+        # M v_n (and K v_n) kept from the previous step for the damping power
+        self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new = (
+            sys.new_vec() for _ in range(7))
+
+    def start(self, u: PETSc.Vec, v: PETSc.Vec) -> None:
+        """Record step 0: the initial displacement u (m) and velocity v (m/s)."""
+        sys = self.sys
+        for name, m in self.motions(u).items():
+            self.hist[name][0] = m
+        self.kin[0], self.strain[0] = sys.kinetic_energy(v), sys.strain_energy(u)
+        if 0 in self.field_steps:
+            self.snapshots.append((0.0, u.getArray(readonly=True).copy(), v.getArray(readonly=True).copy()))
+        sys.M.mult(v, self._Mv)
+        if sys.beta_r:
+            sys.K.mult(v, self._Kv)
+
+    def record(self, k: int, stepper: Stepper, iterations: int) -> None:
+        """Record step k from the step just solved, before ``stepper.accept()``.
+
+        Reads the state at t_{k−1} (``stepper.u``, ``v``, ``fext``) and the one at t_k
+        (``u_new``, ``v_new``, ``fext_new``): energies by the trapezoidal rule (an exact
+        balance for average acceleration), interface motions and the field snapshot of t_k.
+        """
+        sys, dt = self.sys, self.s.dt
+        u, v, u_new, v_new = stepper.u, stepper.v, stepper.u_new, stepper.v_new
+        self.iterations[k] = iterations
+        self._du.waxpy(-1.0, u, u_new)
+        self._f_mid.waxpy(1.0, stepper.fext, stepper.fext_new)
+        self.work[k] = self.work[k - 1] + 0.5 * self._f_mid.dot(self._du)
+        Mv, Mv_new, Kv, Kv_new, v_mid = self._Mv, self._Mv_new, self._Kv, self._Kv_new, self._v_mid
+        sys.M.mult(v_new, Mv_new)
+        self.kin[k] = 0.5 * Mv_new.dot(v_new)
+        if self.damped:
+            # v̄ᵀ C v̄ with v̄ = (v_n + v_{n+1})/2, from the stored products M v_n (and K v_n)
+            v_mid.waxpy(1.0, v, v_new)
+            v_mid.scale(0.5)
+            power = 0.5 * sys.alpha_r * (Mv.dot(v_mid) + Mv_new.dot(v_mid))
+            if sys.beta_r:
+                sys.K.mult(v_new, Kv_new)
+                power += 0.5 * sys.beta_r * (Kv.dot(v_mid) + Kv_new.dot(v_mid))
+                Kv_new.copy(Kv)
+            self.dissip[k] = self.dissip[k - 1] + dt * power
+        Mv_new.copy(Mv)
+        self.strain[k] = sys.strain_energy(u_new)
+        for name, m in self.motions(u_new).items():
+            self.hist[name][k] = m
+        if k in self.field_steps:
+            self.snapshots.append((stepper.times[k], u_new.getArray(readonly=True).copy(),
+                                   v_new.getArray(readonly=True).copy()))
+
+    def result(self, stepper: Stepper, given: bool) -> AnalysisResult:
+        """Write the field snapshots (if any) and return the run's result.
+
+        given: the initial state was passed in (u0/v0), reported as initial = "given".
+        """
+        s, sc = self.s, self.s.scheme
+        kin, strain, work, dissip, iterations = self.kin, self.strain, self.work, self.dissip, self.iterations
+        field_file = write_fields(self.model, s, self.snapshots) if self.snapshots else None
+        histories = {name: h for name, h in self.hist.items()}
+        energy0 = kin[0] + strain[0]
+        summary = {
+            "method": sc.method,
+            "scheme": sc.as_dict(),
+            "nonlinear": s.nonlinear,
+            "dt": s.dt,
+            "t_end": s.t_end,
+            "steps": s.n_steps,
+            "rayleigh": list(s.rayleigh),
+            "initial": "given" if given else s.initial,
+            "factorizations": stepper.factorizations,
+            "initial_factorizations": stepper.initial_factorizations,
+            "energy": {"kinetic": kin[-1], "strain": strain[-1], "external_work": work[-1],
+                       "damping_dissipation": dissip[-1], "initial": energy0},
+        }
+        if s.nonlinear:
+            summary.update({"newton_iterations": int(iterations.sum()),
+                            "newton_iterations_max": int(iterations.max()),
+                            "initial_newton_iterations": stepper.initial_iterations, "newton": s.newton,
+                            "internal_force_roundoff": self.sys.force_floor})
+        if field_file:
+            summary["field_file"] = field_file
+            summary["field_steps"] = len(self.snapshots)
+        extra = {"kinetic_energy": kin, "strain_energy": strain, "external_work": work,
+                 "damping_dissipation": dissip}
+        if s.nonlinear:
+            extra["newton_iterations"] = iterations
+        return AnalysisResult("transient", s.times, "time", histories, summary, extra)
+
+    def destroy(self) -> None:
+        """Free the work vectors."""
+        for vec in (self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new):
+            vec.destroy()
+
+
+def field_path(model: ReferenceModel, s: Settings) -> str:
+    if s.field_file:
+        base = os.path.dirname(os.path.abspath(model.case.source))
+        return s.field_file if os.path.isabs(s.field_file) else os.path.join(base, s.field_file)
+    if model.output_path:
+        return os.path.splitext(os.path.abspath(model.output_path))[0] + "_fields.xdmf"
+    return os.path.splitext(os.path.abspath(model.case.source))[0] + "_fields.xdmf"
+
+
+def write_fields(model: ReferenceModel, s: Settings, snapshots) -> str:
+    """u and v at the chosen steps as XDMF (+ its .h5), staged so that the pair appears whole."""
+    from core.files import staged_files
+
+    path = field_path(model, s)
+    h5 = os.path.splitext(path)[0] + ".h5"
+    eb = model.eb
+    entries = []
+    for t, ua, va in snapshots:
+        uf = eb.function("displacement")
+        vf = eb.function("velocity")
+        n = ua.size
+        uf.x.array[:n] = ua
+        vf.x.array[:n] = va
+        uf.x.scatter_forward()
+        vf.x.scatter_forward()
+        entries.append((t, [uf, vf]))
+    with staged_files([h5, path], model.comm) as (_, tmp_xdmf):
+        dfx.write_xdmf(tmp_xdmf, eb.mesh, entries)
+    return path

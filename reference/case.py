@@ -26,6 +26,14 @@ ANALYSES = ("linear_static", "prestressed", "buckling", "nonlinear_static", "tra
 
 @dataclass(frozen=True)
 class MeshSpec:
+    """The [mesh] table: a mesh file or a gmsh builder with its options.
+
+    file: a .msh path (resolved against the case file's folder); builder: a name of the meshes
+    registry, with ``params`` its dimensions (m). size (characteristic element size, m), hex
+    (hexahedra), layers (element layers through extruded thicknesses) and refine (size factor near
+    interface patches) are builder options, None: the builder's default; order: geometry order, 1 or 2.
+    """
+
     file: str | None = None
     builder: str | None = None
     params: dict = field(default_factory=dict)
@@ -38,6 +46,8 @@ class MeshSpec:
 
 @dataclass(frozen=True)
 class InterfaceSpec:
+    """An interface: the mesh's physical surface ``surface`` and its reference point (m; None: the patch centroid)."""
+
     name: str
     surface: str
     point: tuple[float, float, float] | None = None
@@ -55,6 +65,7 @@ class LoadSpec:
 
     @property
     def vector6(self) -> tuple[float, ...]:
+        """(Fx, Fy, Fz, Mx, My, Mz): the force (N) and the moment (N·m) as one tuple."""
         return tuple(self.force) + tuple(self.moment)
 
 
@@ -78,6 +89,14 @@ class PrescribedSpec:
 
 @dataclass(frozen=True)
 class Case:
+    """A parsed and validated case file (:func:`parse_case`).
+
+    source: the file's path (it names the file in errors); degree: the displacement element degree
+    (1 or 2); materials: {volume name: Material}; interfaces: {name: InterfaceSpec}; analysis: the
+    [analysis] type, with ``options`` the type's sub-table overridden by the keys of [analysis]
+    itself; raw: the TOML tree (overrides applied); prescribed: the [[prescribed]] motions.
+    """
+
     source: str
     mesh: MeshSpec
     degree: int
@@ -121,6 +140,12 @@ def load_case(path: str, overrides: dict | None = None) -> Case:
 
 
 def parse_case(raw: dict, source: str = "case") -> Case:
+    """Validate a TOML tree ``raw`` into a :class:`Case`; ``source`` names it in errors.
+
+    Every key and value is checked (the error names the offending one and the fix); a relative mesh
+    file is resolved against the folder of ``source``. What needs the mesh (surface names, reference
+    points) is checked later, by :func:`reference.model.build_model`.
+    """
     src = source
     _known(src, raw, ("title", "mesh", "materials", "element", "interfaces", "supports", "loads", "analysis",
                      "prescribed"),

@@ -45,4 +45,5 @@ class Support:
 
     @property
     def indices(self) -> list[int]:
+        """Positions of ``components`` in COMPONENTS (ux … rz: 0 … 5)."""
         return [COMPONENTS.index(c) for c in self.components]

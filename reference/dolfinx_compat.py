@@ -108,6 +108,7 @@ def cell_name(mesh) -> str:
 
 
 def interpolation_points(V):
+    """Interpolation points of V's element on the reference cell (a property or a method, by version)."""
     pts = V.element.interpolation_points
     return pts() if callable(pts) else pts
 
@@ -123,12 +124,14 @@ def model_to_mesh(model, comm, rank: int = 0, gdim: int = 3):
 
 
 def create_connectivity(mesh, d0: int, d1: int) -> None:
+    """Create the mesh topology's connectivity d0 → d1 (entity dimensions)."""
     # 0.9+ raises when a connectivity is read before it exists; create it explicitly.
     mesh.topology.create_connectivity(d0, d1)
 
 
 # ---------------------------------------------------------------- forms and assembly
 def form(ufl_form, jit_options: dict | None = None):
+    """The compiled DOLFINx form of a UFL form; ``jit_options`` passed under the version's keyword."""
     if jit_options is None:
         return dolfinx.fem.form(ufl_form)
     if _V09:
@@ -152,6 +155,7 @@ def assemble_vector(L) -> PETSc.Vec:
 
 
 def apply_lifting(b, a_forms, bcs_per_form, x0=None, scale: float = 1.0) -> None:
+    """Lift the Dirichlet values into b: b ← b − scale · A_j (g_j − x0_j) for each form A_j and its bcs."""
     args = [b, a_forms, bcs_per_form]
     if x0 is not None:
         args.append(x0)
@@ -160,6 +164,7 @@ def apply_lifting(b, a_forms, bcs_per_form, x0=None, scale: float = 1.0) -> None
 
 
 def set_bc(b, bcs, x0=None, scale: float = 1.0) -> None:
+    """Set b's owned Dirichlet entries to the values g of ``bcs``, or to scale · (g − x0) when ``x0`` is given."""
     if x0 is None:
         dolfinx.fem.petsc.set_bc(b, list(bcs))
     else:
@@ -184,6 +189,7 @@ def new_petsc_vec(V) -> PETSc.Vec:
 
 # ---------------------------------------------------------------- geometry
 def bb_tree(mesh):
+    """Bounding-box tree of the mesh's cells."""
     tdim = mesh.topology.dim
     if _V09:
         return dolfinx.geometry.bb_tree(mesh, tdim)
@@ -191,6 +197,7 @@ def bb_tree(mesh):
 
 
 def compute_collisions(tree, points):
+    """Cells of ``tree`` whose bounding boxes contain each of ``points`` ((n, 3), m): an adjacency list."""
     if _V09:
         return dolfinx.geometry.compute_collisions_points(tree, points)
     return dolfinx.geometry.compute_collisions(tree, points)

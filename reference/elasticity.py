@@ -61,10 +61,12 @@ class ElasticBody:
 
     @property
     def mesh(self):
+        """The body's DOLFINx mesh."""
         return self.body.mesh
 
     @property
     def n_dofs(self) -> int:
+        """Global number of displacement DOFs (nodes × 3, all ranks)."""
         im = self.V.dofmap.index_map
         return im.size_global * self.V.dofmap.index_map_bs
 
@@ -85,6 +87,10 @@ class ElasticBody:
 
 
 def elastic_body(body: BodyMesh, degree: int = 2, materials=None) -> ElasticBody:
+    """The body with its displacement space (degree 1 or 2) and cellwise λ, μ (Pa) and ρ (kg/m³).
+
+    materials: an override for :func:`assign_materials` (None: each volume's library material).
+    """
     if degree not in (1, 2):
         raise InputError(f"element degree {degree!r}: must be 1 or 2 (--degree)")
     mats = assign_materials(body, materials)
@@ -105,19 +111,23 @@ def elastic_body(body: BodyMesh, degree: int = 2, materials=None) -> ElasticBody
 
 
 def epsilon(u):
+    """Small strain ε(u) = sym(∇u) (UFL)."""
     return ufl.sym(ufl.grad(u))
 
 
 def sigma(u, lam, mu):
+    """Linear-elastic stress σ = 2μ ε(u) + λ tr(ε(u)) I (UFL; λ, μ in Pa)."""
     return 2.0 * mu * epsilon(u) + lam * ufl.tr(epsilon(u)) * ufl.Identity(len(u))
 
 
 def stiffness_form(eb: ElasticBody):
+    """The compiled stiffness form ∫ σ(u) : ε(v) dx."""
     u, v = ufl.TrialFunction(eb.V), ufl.TestFunction(eb.V)
     return dfx.form(ufl.inner(sigma(u, eb.lam, eb.mu), epsilon(v)) * ufl.dx)
 
 
 def mass_form(eb: ElasticBody):
+    """The compiled consistent-mass form ∫ ρ u·v dx."""
     u, v = ufl.TrialFunction(eb.V), ufl.TestFunction(eb.V)
     return dfx.form(eb.rho * ufl.inner(u, v) * ufl.dx)
 
@@ -149,6 +159,7 @@ def volume_and_mass(eb: ElasticBody) -> dict[str, tuple[float, float]]:
 
 
 def surface_areas(body: BodyMesh) -> dict[str, float]:
+    """{surface name: area (m²)} of the body's physical surfaces."""
     ds = ufl.Measure("ds", domain=body.mesh, subdomain_data=body.facet_tags)
     comm = body.mesh.comm
     return {

@@ -30,6 +30,10 @@ def known_keys(src, table, keys, where) -> None:
 
 
 def number(src, where, value, *, positive=False, nonnegative=False) -> float:
+    """``value`` as a float if it is a finite number (> 0 with ``positive``, ≥ 0 with ``nonnegative``).
+
+    InputError naming ``src: where`` and the value otherwise (booleans are not numbers).
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(f"{src}: {where} = {value!r}: must be a finite number")
     if positive and not value > 0:
@@ -40,6 +44,7 @@ def number(src, where, value, *, positive=False, nonnegative=False) -> float:
 
 
 def boolean(src, where, value) -> bool:
+    """``value`` if it is true or false; InputError naming ``src: where`` otherwise."""
     if not isinstance(value, bool):
         raise InputError(f"{src}: {where} = {value!r}: must be true or false")
     return value

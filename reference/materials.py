@@ -19,6 +19,11 @@ from core.errors import InputError
 
 @dataclass(frozen=True)
 class Material:
+    """An isotropic linear-elastic material: E (Pa), nu, rho (kg/m³), checked when made.
+
+    E and rho must be positive and nu in (−1, 0.5) (a stable isotropic solid); InputError otherwise.
+    """
+
     name: str
     E: float      # Young's modulus, Pa
     nu: float     # Poisson's ratio

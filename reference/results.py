@@ -23,6 +23,13 @@ SCHEMA = "nomo-reference/1"
 
 @dataclass
 class AnalysisResult:
+    """What a nodal analysis returns and :func:`write_results` stores.
+
+    steps: times (s) or load factors, as ``step_kind`` says (the /steps dataset's name); histories:
+    {interface: (n_steps, 6) array of ux, uy, uz (m) and rx, ry, rz (rad)}; summary: the analysis'
+    JSON numbers; extra: its arrays (/extra in the file).
+    """
+
     analysis: str
     steps: np.ndarray                                   # times (s) or load factors
     step_kind: str                                      # "time" | "load_factor" | "static"
@@ -31,10 +38,15 @@ class AnalysisResult:
     extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     def final_interfaces(self) -> dict:
+        """{interface: {"u": [m], "rot": [rad]}} at the last step."""
         return {name: {"u": h[-1, :3].tolist(), "rot": h[-1, 3:].tolist()} for name, h in self.histories.items()}
 
 
 def write_results(path: str, result: AnalysisResult, meta: dict) -> None:
+    """Write ``result`` as the HDF5 file ``path`` (the module docstring's layout); ``meta`` goes to the root attributes.
+
+    Numbers and strings of ``meta`` as they are, anything else as JSON.
+    """
     import h5py
 
     with h5py.File(path, "w") as f:
@@ -57,6 +69,10 @@ def write_results(path: str, result: AnalysisResult, meta: dict) -> None:
 
 
 def read_results(path: str) -> dict:
+    """A result file as a dict: analysis, summary, interfaces ({name: {"u", "rot"}}), steps, extra.
+
+    ValueError when the file's schema is not ``nomo-reference/1``.
+    """
     import h5py
 
     with h5py.File(path, "r") as f:

@@ -20,14 +20,22 @@ _OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd)
 
 @dataclass(frozen=True)
 class TimeFunction:
+    """A load's time function: a checked expression ``text`` in t (s); calling it with t gives its value."""
+
     text: str
 
     @classmethod
     def constant(cls) -> "TimeFunction":
+        """The constant 1 (a load without a time function)."""
         return cls("1")
 
     @classmethod
     def parse(cls, text) -> "TimeFunction":
+        """The time function of ``text``: an expression string or a number.
+
+        Only numbers, t, pi, + − * / ** and the allowed functions pass, and the value at t = 0 must be
+        finite; otherwise InputError names the expression.
+        """
         if isinstance(text, (int, float)) and not isinstance(text, bool):
             text = repr(float(text))
         if not isinstance(text, str):

@@ -234,6 +234,7 @@ class UnitLoadSolver:
             u.destroy()
 
     def destroy(self):
+        """Free the factorised system."""
         self.system.destroy()
 
 

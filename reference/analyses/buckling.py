@@ -287,6 +287,12 @@ def _normalise(x: PETSc.Vec) -> None:
 
 
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
+    """Linear buckling of ``model``'s case: the lowest load factors λ of (K + λ K_geo(σ₀)) φ = 0.
+
+    σ₀ from the linear solution for the loads as written (time functions not applied). InputError
+    without loads; NumericalError when the modes fail their residual check; the modes as XDMF with
+    write_modes. ``progress``: a callable that takes messages.
+    """
     opts = _options(model)
     n = int(opts["n"])
     f = model.load_vector()  # static: loads as written, time functions not applied

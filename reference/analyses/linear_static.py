@@ -18,6 +18,10 @@ def solve(model: ReferenceModel, f=None, K=None):
 
 
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
+    """Linear static solution K u = f of ``model``'s case (loads as written, time functions not applied).
+
+    One step: the interface motions Bᵀu, and the constraint reactions in the summary.
+    """
     if progress:
         progress(f"linear static: {model.n_dofs} DOFs, {len(model.constraint_vecs)} interface constraints")
     u, lam = solve(model)

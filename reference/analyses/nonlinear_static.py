@@ -144,6 +144,7 @@ class NonlinearStaticProblem:
         return out
 
     def residual(self, u: PETSc.Vec, r: PETSc.Vec) -> None:
+        """R(u) = f_int(u) − f_ext(u) (N) into r, Dirichlet rows zeroed and the constraint reactions removed."""
         self.op.internal_force(u, r)
         r.axpy(-1.0, self.external_force(u, self._fext))
         self.model.zero_dirichlet(r)
@@ -220,6 +221,11 @@ class _Motions:
 
 
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
+    """Geometrically nonlinear static solution of ``model``'s case: load steps to λ = load_factor.
+
+    Newton in each step; a failed increment is halved (at most max_step_cuts halvings deep) and
+    grows back after a success. ConvergenceError names the step and the fix. ``progress``: a callable.
+    """
     opts = parse_options(model.case.options, model.case.source)
     say = progress or (lambda msg: None)
     problem = NonlinearStaticProblem(model, opts["follower_tangent"])

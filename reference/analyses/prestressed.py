@@ -43,6 +43,11 @@ def _check_options(model: ReferenceModel) -> float:
 
 
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
+    """Model B static solve (K + K_geo(σ₀)) u = f of ``model``'s case, beside the linear u₀.
+
+    NumericalError when K + K_geo(σ₀) is not positive definite on the supported subspace (the
+    prestress is above the first buckling load).
+    """
     scale = _check_options(model)
     f = model.load_vector()  # static: loads as written, time functions not applied
     if progress:

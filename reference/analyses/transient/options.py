@@ -60,10 +60,12 @@ class Settings:
 
     @property
     def t_end(self) -> float:
+        """End time n_steps · dt (s): the case's t_end rounded up to whole steps."""
         return self.n_steps * self.dt
 
     @property
     def times(self) -> np.ndarray:
+        """The n_steps + 1 step times 0, dt, …, t_end (s)."""
         return self.dt * np.arange(self.n_steps + 1)
 
 

@@ -155,6 +155,11 @@ class Recorder:
 
 
 def field_path(model: ReferenceModel, s: Settings) -> str:
+    """Path of the XDMF file of the fields (u, v at the field steps).
+
+    field_file (a relative one in the case file's folder), else <output>_fields.xdmf beside the
+    result file, else <case>_fields.xdmf beside the case file.
+    """
     if s.field_file:
         base = os.path.dirname(os.path.abspath(model.case.source))
         return s.field_file if os.path.isabs(s.field_file) else os.path.join(base, s.field_file)

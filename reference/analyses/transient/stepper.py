@@ -63,6 +63,7 @@ class StepProblem:
 
     # -------------------------------------------------------- the step
     def begin(self, t_new: float, u_n, v_n, a_n, fint_n, fext_n) -> None:
+        """Start a step: its end time t_{n+1} (s) and the state at t_n that the residual uses."""
         self.state = (t_new, u_n, v_n, a_n, fint_n, fext_n)
         self._last_norm = None
 
@@ -121,6 +122,7 @@ class StepProblem:
         return du
 
     def destroy(self):
+        """Free the factorisation, J and the constant part of the Jacobian."""
         if self.system is not None:
             self.system.destroy()
             self.J.destroy()

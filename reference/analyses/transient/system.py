@@ -100,6 +100,7 @@ class TransientSystem:
 
     # -------------------------------------------------------- vectors
     def new_vec(self) -> PETSc.Vec:
+        """A zeroed PETSc Vec in the layout of the displacement space."""
         return dfx.new_petsc_vec(self.V)
 
     def zero_fixed(self, vec: PETSc.Vec) -> None:
@@ -120,6 +121,7 @@ class TransientSystem:
             p.displacement(t, u)
 
     def prescribed_rates(self, t: float, vel: PETSc.Vec, acc: PETSc.Vec) -> None:
+        """Set the driven DOFs of vel and acc to ġ(t) (m/s) and g̈(t) (m/s²), forward differences with step dt/20."""
         h = self.s.dt / 20.0
         for p in self.patches:
             p.rates(t, h, vel, acc)
@@ -170,10 +172,12 @@ class TransientSystem:
 
     # -------------------------------------------------------- energies (J)
     def kinetic_energy(self, v: PETSc.Vec) -> float:
+        """½ vᵀM v (J) of a velocity v (m/s)."""
         self.M.mult(v, self._work2)
         return 0.5 * self._work2.dot(v)
 
     def strain_energy(self, u: PETSc.Vec) -> float:
+        """Strain energy (J) of u: ½ uᵀK u (linear) or the St. Venant–Kirchhoff energy."""
         if self.op is not None:
             return self.op.energy(u)
         self.K.mult(u, self._work2)
@@ -199,6 +203,7 @@ class TransientSystem:
         return self._finish(A, diagonal)
 
     def destroy(self):
+        """Free M and K."""
         for A in (self.M, self.K):
             if A is not None:
                 A.destroy()

@@ -17,7 +17,6 @@ import json
 import os
 import platform
 import sys
-import time
 
 import numpy as np
 
@@ -36,10 +35,11 @@ def machine() -> str:
 
 
 def main(argv=None) -> int:
+    from mpi4py import MPI
+
     from scenes.library import path_for
-    from scenes.plan import make_plan
+    from scenes.run import run_scene
     from scenes.scene import load_scene
-    from scenes.simulate import build_system, ensure_modal_data, load_scene_with, run_setup, write_results
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--variants", nargs="+", default=None, help="variant names (default: all four)")
@@ -60,19 +60,14 @@ def main(argv=None) -> int:
     print(f"scene: {path}; mesh: {'default' if args.mesh_size is None else f'size {args.mesh_size} m'}")
     rows, hist = [], {}
     for v in variants:
-        scene = load_scene_with(path, over, body_over)
-        sc = scene.with_variant(v)
-        plan = make_plan(scene, v, cache)
-        t0 = time.perf_counter()
-        paths = ensure_modal_data(plan, sc, progress=lambda m: print(f"  [{v}] {m}", flush=True)
-                                  if "case " not in m else None)
-        t_red = time.perf_counter() - t0
-        setup = build_system(sc, paths)
-        modes = {b: setup.bodies[b].n_modes for b in ("yoke", "panel1")}
-        print(f"{v}: yoke {modes['yoke']} modes, panels {modes['panel1']} modes; simulating {sc.t_end:g} s",
+        print(f"{v}: reducing what the cache lacks, then simulating", flush=True)
+        run = run_scene(path, os.path.join(out, v), comm=MPI.COMM_WORLD, variant=v, cache=cache, overrides=over,
+                        body_overrides=body_over, progress=lambda m: print(f"  [{v}] {m}", flush=True)
+                        if "case " not in m else None, progress_every_s=60.0)
+        t_red, oc = run.reduction_s, run.outcome
+        modes = {b: oc.setup.bodies[b].n_modes for b in ("yoke", "panel1")}
+        print(f"{v}: yoke {modes['yoke']} modes, panels {modes['panel1']} modes; simulated {oc.setup.scene.t_end:g} s",
               flush=True)
-        oc = run_setup(setup, progress=lambda m: print(f"  [{v}] {m}", flush=True), every_s=60.0)
-        write_results(os.path.join(out, v), oc, v)
         s = oc.summary
         res = oc.result
         hist[v] = (res.t, res.outputs.get("panel6.centre.ex"), res.outputs.get("panel6.centre.ery"))

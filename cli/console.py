@@ -9,6 +9,8 @@ from mpi4py import MPI
 
 
 class Console:
+    """Rank-0 output of a command on ``comm``: progress lines (stderr), results and JSON (stdout)."""
+
     def __init__(self, comm=MPI.COMM_WORLD, quiet: bool = False):
         self.comm = comm
         self.quiet = quiet
@@ -16,6 +18,7 @@ class Console:
 
     @property
     def root(self) -> bool:
+        """Whether this is rank 0 (the rank that prints)."""
         return self.comm.rank == 0
 
     def progress(self, msg: str) -> None:
@@ -24,14 +27,17 @@ class Console:
             print(f"[{time.perf_counter() - self.t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     def out(self, text: str = "") -> None:
+        """A result line on stdout (rank 0)."""
         if self.root:
             print(text, flush=True)
 
     def json(self, obj) -> None:
+        """``obj`` as indented JSON on stdout (rank 0; numpy arrays and scalars converted)."""
         if self.root:
             print(json.dumps(obj, indent=2, default=_default), flush=True)
 
     def elapsed(self) -> float:
+        """Wall seconds since the console was made."""
         return time.perf_counter() - self.t0
 
 

@@ -43,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run `nomo ARGV` (default: sys.argv[1:]); the exit status: 0, 2 for input errors, 1 for failures."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = _parser()
     args = parser.parse_args(argv)

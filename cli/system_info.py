@@ -37,6 +37,7 @@ def loaded_blas() -> str:
 
 
 def system_info() -> dict[str, str]:
+    """Python, platform, Debian, DOLFINx/PETSc/SLEPc, gmsh, MPI, ranks, MUMPS and BLAS in use."""
     import gmsh
     import numpy  # noqa: F401 - loads numpy's BLAS too
     from mpi4py import MPI
@@ -65,5 +66,6 @@ def _has_mumps(PETSc) -> bool:
 
 
 def format_info(info: dict[str, str]) -> str:
+    """``info`` as aligned `key  value` lines."""
     width = max(len(k) for k in info)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in info.items())

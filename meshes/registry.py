@@ -11,7 +11,10 @@ Parameters are validated (known name, right type) before any gmsh work.
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import importlib
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -131,6 +134,44 @@ def spec(name: str) -> BuilderSpec:
 def default_options(name: str) -> MeshOptions:
     """The mesh options builder ``name`` is meant to be used with by default."""
     return spec(name).options
+
+
+#: the MeshOptions fields a mesh specification may set (None: the builder's default)
+OPTION_FIELDS = ("size", "order", "hex", "layers", "refine")
+
+
+def mesh_options(name: str, given=None, where: str | None = None) -> MeshOptions:
+    """The mesh options of builder ``name``: its defaults with what ``given`` sets.
+
+    ``given`` is any source with the attributes of OPTION_FIELDS (a value of None keeps the builder's
+    default): the command line's arguments (``nomo mesh --size ...``), the MeshSpec of a case or body
+    file's ``[mesh]`` table. ``where``: put before the message of an invalid option (e.g.
+    ``"body.toml: [mesh]"``).
+    """
+    opts = default_options(name)
+    changes = {k: getattr(given, k, None) for k in OPTION_FIELDS}
+    try:
+        return opts.with_(**{k: v for k, v in changes.items() if v is not None})
+    except InputError as exc:
+        if where is None:
+            raise
+        raise InputError(f"{where}: {exc}") from None
+
+
+def mesh_hash(spec, where: str | None = None) -> tuple[str, str]:
+    """(sha256 hex, what was hashed) of a mesh specification: the one key of a mesh (the plan, the modal data).
+
+    ``spec`` has ``file`` (a .msh path: its bytes are hashed) or ``builder`` and ``params`` with the
+    attributes of OPTION_FIELDS (a case or body file's MeshSpec): the builder's name, its validated
+    parameters and the resolved mesh options (mesh_options) are hashed. ``where`` as in mesh_options.
+    """
+    if spec.file:
+        with open(spec.file, "rb") as fh:
+            return hashlib.sha256(fh.read()).hexdigest(), f"file {spec.file}"
+    opts = mesh_options(spec.builder, spec, where)
+    key = json.dumps({"builder": spec.builder, "params": validate(spec.builder, spec.params),
+                      "options": dataclasses.asdict(opts)}, sort_keys=True)
+    return hashlib.sha256(key.encode()).hexdigest(), f"builder {key}"
 
 
 def describe(name: str) -> str:

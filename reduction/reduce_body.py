@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import hashlib
 import json
 import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from mpi4py import MPI
 
 from core.errors import InputError
 from reduction.body_file import BodyFile
@@ -50,22 +48,6 @@ class Reduction:
     modes: ModeSet | None = field(default=None, repr=False)
 
 
-def mesh_hash(bf: BodyFile) -> tuple[str, str]:
-    """(sha256 hex, what was hashed): the .msh bytes, or the builder's name, parameters and mesh options."""
-    spec = bf.case.mesh
-    if spec.file:
-        with open(spec.file, "rb") as fh:
-            return hashlib.sha256(fh.read()).hexdigest(), f"file {spec.file}"
-    from meshes import registry
-
-    opts = registry.default_options(spec.builder)
-    changes = {k: getattr(spec, k) for k in ("size", "hex", "layers", "refine") if getattr(spec, k) is not None}
-    opts = opts.with_(order=spec.order, **changes)
-    key = json.dumps({"builder": spec.builder, "params": registry.validate(spec.builder, spec.params),
-                      "options": dataclasses.asdict(opts)}, sort_keys=True)
-    return hashlib.sha256(key.encode()).hexdigest(), f"builder {key}"
-
-
 def _case_for(bf: BodyFile):
     """The reference Case of the body: no loads; the clamped frame's interface as a six-component support."""
     from reference.components import Support
@@ -74,8 +56,8 @@ def _case_for(bf: BodyFile):
     return dataclasses.replace(bf.case, supports=supports)
 
 
-def reduce_body(bf: BodyFile, comm=MPI.COMM_WORLD, *, progress=None, command_line: str = "") -> Reduction:
-    """Run the reduction of ``bf``; see the module docstring."""
+def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") -> Reduction:
+    """Run the reduction of ``bf`` on ``comm`` (collective); see the module docstring."""
     from reference.model import build_model
 
     say = progress or (lambda msg: None)
@@ -322,7 +304,9 @@ def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, 
         t = time.perf_counter()
         _second_order(model, modes, inv, ds, at, comm, say)
         timings["second_order"] = time.perf_counter() - t
-    mh, hashed = mesh_hash(bf)
+    from meshes.registry import mesh_hash
+
+    mh, hashed = mesh_hash(bf.case.mesh)          # the key the scene plan gives the mesh (scenes/plan.py)
     cell_type = dfx.cell_name(eb.mesh)
     at["/"] = {"schema": SCHEMA, "title": bf.title, "body_file": os.path.abspath(bf.source), "frame": bf.frame,
                "frame_interface": bf.frame_interface or "", "normalisation": modes.normalisation,

@@ -10,7 +10,6 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-from mpi4py import MPI
 
 from core.errors import MeshError
 from core.parallel import run_on_root
@@ -92,8 +91,8 @@ def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: 
     return BodyMesh(mesh, cell_tags, facet_tags, volumes, surfaces, source=source, report=report)
 
 
-def read_msh(path: str, comm=MPI.COMM_WORLD, required_surfaces=(), check: bool = True) -> BodyMesh:
-    """Read a gmsh .msh file into DOLFINx on any number of ranks."""
+def read_msh(path: str, comm, required_surfaces=(), check: bool = True) -> BodyMesh:
+    """Read a gmsh .msh file into DOLFINx on the ranks of ``comm`` (collective)."""
     path = os.fspath(path)
 
     def build(gmsh):

@@ -20,6 +20,27 @@ def set_dotted(raw: dict, key: str, value) -> None:
     d[parts[-1]] = value
 
 
+def parse_overrides(items, option: str = "--set", example: str = "modes.eigen=12") -> dict:
+    """``["modes.eigen=12", "title=bar"]`` -> ``{"modes.eigen": 12, "title": "bar"}``: overrides for set_dotted.
+
+    A value is read as a TOML value (numbers, booleans, arrays, inline tables, quoted strings);
+    one that is not valid TOML stays the string as written. ``option`` and ``example`` name the
+    command-line option in the message of an item without ``=``.
+    """
+    import tomllib
+
+    out = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{option} '{item}': expected KEY=VALUE, e.g. {option} {example}")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = text
+    return out
+
+
 def known_keys(src, table, keys, where) -> None:
     """``table`` is a table whose keys are all in ``keys``."""
     if not isinstance(table, dict):

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from mpi4py import MPI
 from petsc4py import PETSc
 
 from core.errors import InputError
@@ -22,19 +21,14 @@ from reference.interfaces import Interface, interface
 from reference.supports import clamp_components
 
 
-def load_body_mesh(case: Case, comm=MPI.COMM_WORLD) -> BodyMesh:
+def load_body_mesh(case: Case, comm) -> BodyMesh:
+    """The body mesh of ``case`` in DOLFINx on ``comm``: its .msh file read, or its builder run (collective)."""
     spec = case.mesh
     if spec.file:
         return read_msh(spec.file, comm)
     from meshes import registry
 
-    opts = registry.default_options(spec.builder)
-    changes = {k: getattr(spec, k) for k in ("size", "hex", "layers", "refine") if getattr(spec, k) is not None}
-    changes["order"] = spec.order
-    try:
-        opts = opts.with_(**changes)
-    except InputError as exc:
-        raise InputError(f"{case.source}: [mesh]: {exc}") from None
+    opts = registry.mesh_options(spec.builder, spec, where=f"{case.source}: [mesh]")
     interfaces = registry.spec(spec.builder).interfaces
     return from_gmsh_model(comm, lambda gmsh: registry.build(spec.builder, opts, spec.params),
                            source=f"{case.source} [mesh {spec.builder}]", required_surfaces=interfaces)
@@ -103,10 +97,12 @@ class ReferenceModel:
         return out
 
 
-def build_model(case: Case, comm=MPI.COMM_WORLD, allow_free: bool = False) -> ReferenceModel:
-    """The model of ``case``. allow_free: accept a case without supports (a free body, e.g. for the
-    inertia-relief unit load cases of reference/unit_geometric_stiffness.py); analyses other than
-    transient need supports otherwise."""
+def build_model(case: Case, comm, allow_free: bool = False) -> ReferenceModel:
+    """The model of ``case`` on ``comm`` (collective).
+
+    allow_free: accept a case without supports (a free body, e.g. for the inertia-relief unit load
+    cases of reference/unit_geometric_stiffness.py); analyses other than transient need supports otherwise.
+    """
     body = load_body_mesh(case, comm)
     for name, spec in case.interfaces.items():
         if spec.surface not in body.surfaces:

@@ -19,7 +19,7 @@ The stress state of a case is σ(u_j) of a linear static solution u_j:
 
 * supported body (the case has supports): K u_j = f_j with the supports
   (Dirichlet and exact Bᵀu constraints), reactions at the supports;
-* free body (no supports; ``build_model(case, allow_free=True)``): inertia
+* free body (no supports; ``build_model(case, comm, allow_free=True)``): inertia
   relief. With R the six rigid-body modes (translations e_i, rotations
   e_i × x about the origin) the load is balanced by the rigid-body inertia,
   f_IR = f − M R (RᵀMR)⁻¹ Rᵀ f (self-equilibrated: Rᵀf_IR = 0, zero resultant

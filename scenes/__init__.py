@@ -1,6 +1,6 @@
-"""Scene files and their validation, the plan, and simulate (scene → system → results)."""
+"""Scene files and their validation, the effects table, the plan, simulate, and run_scene (the whole pipeline)."""
 
 # The public modules of this package (import them by name; nothing is imported here).
 __all__ = [
-    "library", "plan", "scene", "simulate",
+    "effects", "library", "plan", "run", "scene", "simulate",
 ]

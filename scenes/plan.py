@@ -1,8 +1,10 @@
 """The plan of a scene: which artifacts its effects need, each keyed by a content hash of its inputs.
 
-For each flexible body: the mesh (keyed by the body file's mesh specification) and the modal data
-file (keyed by the body file text, the scene's overrides of it — mode set, `set` keys, and what
-the effects request — the mesh key and nomo's schema versions). A changed input changes only the
+For each flexible body: the mesh (keyed by meshes.registry.mesh_hash of the body file's mesh
+specification, the hash `nomo reduce` records in the modal data file) and the modal data file (keyed
+by the body file text, the scene's overrides of it — mode set, `set` keys, and what the effects
+request (scenes/effects.py) — the mesh key and nomo's schema versions). The body files are the ones
+the scene read (FlexibleBody.resolved): nothing is read again. A changed input changes only the
 keys of what depends on it; bodies with equal inputs (six panels from one body file) share one
 artifact. An artifact is cached when ``<cache>/<hash>.msh`` / ``<cache>/<hash>.h5`` exists.
 See docs/scenes.md.
@@ -15,6 +17,7 @@ import os
 import shlex
 from dataclasses import dataclass, field
 
+from scenes import effects as _effects
 from scenes.scene import DEFAULT_MODES, SCENE_SCHEMA_VERSION, Scene
 
 PLAN_SCHEMA = f"nomo-plan/{SCENE_SCHEMA_VERSION}"
@@ -23,6 +26,8 @@ HASH_CHARS = 16
 
 @dataclass(frozen=True)
 class Artifact:
+    """One artifact of the plan: what it is, its content hash, where the cache keeps it, whether it is there."""
+
     kind: str                   # "mesh" | "modal_data"
     hash: str
     path: str                   # where the cache keeps it
@@ -32,6 +37,11 @@ class Artifact:
 
 @dataclass(frozen=True)
 class BodyPlan:
+    """What one body needs: for a flexible body, its requests, the body-file overrides and its two artifacts.
+
+    resolved: the BodyFile the modal data is computed from (the scene's, with the effects' flags set).
+    """
+
     body: str
     kind: str                   # "rigid" | "flexible"
     body_file: str | None = None
@@ -41,10 +51,13 @@ class BodyPlan:
     overrides: dict = field(default_factory=dict)  # body-file overrides passed to `nomo reduce --set`
     mesh: Artifact | None = None
     modal_data: Artifact | None = None
+    resolved: object = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
 class Plan:
+    """The plan of a scene (with a variant): its effects and every body's artifacts."""
+
     scene: str
     variant: str | None
     cache: str
@@ -52,6 +65,7 @@ class Plan:
     bodies: tuple[BodyPlan, ...]
 
     def to_json(self) -> dict:
+        """The plan as a JSON-ready dict (schema nomo-plan/1; docs/scenes.md)."""
         def art(a):
             return None if a is None else {"kind": a.kind, "hash": a.hash, "path": a.path, "cached": a.cached,
                                            "command": a.command}
@@ -62,8 +76,12 @@ class Plan:
                             "requests": {k: {"requested": r, "why": w} for k, (r, w) in b.requests.items()},
                             "overrides": b.overrides, "mesh": art(b.mesh), "modal_data": art(b.modal_data)}
                            for b in self.bodies],
-                "to_compute": sorted({b.modal_data.hash for b in self.bodies
-                                      if b.modal_data is not None and not b.modal_data.cached})}
+                "to_compute": self.to_compute}
+
+    @property
+    def to_compute(self) -> list[str]:
+        """The distinct modal data hashes not in the cache, sorted."""
+        return sorted({b.modal_data.hash for b in self.bodies if b.modal_data is not None and not b.modal_data.cached})
 
 
 def content_hash(obj) -> str:
@@ -73,6 +91,7 @@ def content_hash(obj) -> str:
 
 
 def default_cache(scene_path: str) -> str:
+    """The cache folder of a scene unless one is given: .nomo-cache/ beside the scene file."""
     return os.path.join(os.path.dirname(os.path.abspath(scene_path)), ".nomo-cache")
 
 
@@ -89,16 +108,6 @@ def toml_value(v) -> str:
     if isinstance(v, dict):
         return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"no TOML form for {type(v).__name__}")
-
-
-def _mesh_key(bf) -> dict:
-    m = bf.case.mesh
-    key = {"builder": m.builder, "params": m.params, "size": m.size, "order": m.order, "hex": m.hex,
-           "layers": m.layers, "refine": m.refine}
-    if m.file is not None:
-        with open(m.file, "rb") as fh:
-            key["file_sha256"] = hashlib.sha256(fh.read()).hexdigest()
-    return key
 
 
 def _modes_label(r) -> str:
@@ -119,7 +128,7 @@ def _modes_label(r) -> str:
 
 def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
     """The artifacts ``scene`` (with ``variant``'s mode sets) needs and which of them are in ``cache``."""
-    from reduction.body_file import load_body_file
+    from meshes.registry import mesh_hash
     from reduction.modal_data import SCHEMA as MODAL_SCHEMA
 
     sc = scene.with_variant(variant)
@@ -134,20 +143,10 @@ def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None
         if b.modes != DEFAULT_MODES:
             over["modes"] = dict(sc.mode_sets[b.modes])
         # Only what an effect asks for is computed; the body file's own flags are switched off otherwise.
-        over["options.geometric_stiffness"] = "geometric_stiffening" in eff
-        over["options.second_order"] = "second_order" in eff
-        bf = load_body_file(b.body_file, over)
-        requests = {
-            "modes": ("flexibility" in eff, "effect flexibility" if "flexibility" in eff
-                      else "flexibility not listed: mass properties only, the body moves rigidly"),
-            "geometric stiffness": ("geometric_stiffening" in eff, "effect geometric_stiffening"
-                                    if "geometric_stiffening" in eff else "geometric_stiffening not listed"),
-            "second-order terms": ("second_order" in eff, "effect second_order" if "second_order" in eff
-                                   else "second_order not listed"),
-            "damping": ("structural_damping" in eff, f"effect structural_damping ({bf.damping.type})"
-                        if "structural_damping" in eff else "structural_damping not listed"),
-        }
-        mesh_key = content_hash({"schema": PLAN_SCHEMA, "artifact": "mesh", "mesh": _mesh_key(bf)})
+        over.update(_effects.flags(eff))
+        bf = _effects.requested_body_file(b.resolved_file, eff)
+        requests = _effects.requests(eff, bf)
+        mesh_key = mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0][:HASH_CHARS]
         modal_key = content_hash({"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
                                   "body_file": bf.text, "overrides": over, "mesh": mesh_key})
         mesh_path = os.path.join(cache, f"{mesh_key}.msh")
@@ -158,7 +157,7 @@ def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None
         out.append(BodyPlan(name, "flexible", b.body_file_arg, b.modes, _modes_label(bf.recipe), requests, over,
                             Artifact("mesh", mesh_key, mesh_path, os.path.isfile(mesh_path)),
                             Artifact("modal_data", modal_key, modal_path, os.path.isfile(modal_path),
-                                     " ".join(shlex.quote(c) for c in cmd))))
+                                     " ".join(shlex.quote(c) for c in cmd)), resolved=bf))
     return Plan(scene.source, variant, cache, sc.effects, tuple(out))
 
 
@@ -188,6 +187,6 @@ def format_plan(plan: Plan) -> str:
         else:
             lines.append(f"{'':<{width}}    modal data {m.hash}: cache: missing -> {m.command}")
         first_seen.setdefault(m.hash, b.body)
-    todo = {b.modal_data.hash for b in plan.bodies if b.modal_data is not None and not b.modal_data.cached}
+    todo = plan.to_compute
     lines += ["", f"to compute: {len(todo)} modal data file(s)" if todo else "everything is cached"]
     return "\n".join(lines)

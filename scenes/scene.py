@@ -7,7 +7,9 @@ is docs/scenes.md. Errors name the file, the value and the fix (core.errors.Inpu
 """
 from __future__ import annotations
 
+import dataclasses
 import fnmatch
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -16,10 +18,10 @@ from core.errors import InputError
 from reference.input_checks import known_keys as _known
 from reference.input_checks import number as _number
 from reference.input_checks import read_toml
+from scenes import effects as _effects
+from scenes.effects import BODY_EFFECTS, EFFECTS
 
 SCENE_SCHEMA_VERSION = 1
-EFFECTS = ("flexibility", "geometric_stiffening", "second_order", "structural_damping", "gravity")
-BODY_EFFECTS = ("flexibility", "geometric_stiffening", "second_order", "structural_damping")
 JOINT_TYPES = ("revolute", "spherical", "fixed", "prismatic")
 AXIS_JOINTS = ("revolute", "prismatic")
 FORCE_TYPES = ("spring_damper", "torsion_spring", "constant_torque", "cable_loop", "motor", "latch", "point_force")
@@ -56,12 +58,16 @@ VARIANT_KEYS = ("description", "modes")
 
 @dataclass(frozen=True)
 class Placement:
+    """Where a body starts: its frame's origin (m) and orientation (body axes -> inertial axes) at t = 0."""
+
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)     # m, body frame origin in the inertial frame
     rotation: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  # body -> inertial
 
 
 @dataclass(frozen=True)
 class RigidBody:
+    """A rigid body of the scene: mass, centre of mass, inertia about it, markers, placement."""
+
     name: str
     mass: float                                  # kg
     com: tuple[float, float, float]              # m, in the body frame
@@ -72,11 +78,17 @@ class RigidBody:
 
     @property
     def interfaces(self) -> tuple[str, ...]:
+        """The names of its markers (where joints and force elements attach)."""
         return tuple(self.markers)
 
 
 @dataclass(frozen=True)
 class FlexibleBody:
+    """A flexible body of the scene: its body file, mode set, overrides, effects and placement.
+
+    ``resolved`` holds the body file as read (once) for each mode set the body can take.
+    """
+
     name: str
     body_file: str                 # absolute path
     body_file_arg: str             # as written in the scene (for messages and tables)
@@ -86,10 +98,20 @@ class FlexibleBody:
     placement: Placement
     interfaces: tuple[str, ...]
     kind: str = "flexible"
+    # mode set name -> the BodyFile as this body uses it (its overrides and that mode set applied), for
+    # DEFAULT_MODES and every mode set the body can take (its own and each variant's): read once per run
+    resolved: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def resolved_file(self):
+        """The BodyFile of this body with its mode set: its file read once, its overrides applied."""
+        return self.resolved[self.modes]
 
 
 @dataclass(frozen=True)
 class Joint:
+    """A joint between two bodies (or a body and the ground) at their markers."""
+
     name: str
     type: str
     body1: str
@@ -103,6 +125,8 @@ class Joint:
 
 @dataclass(frozen=True)
 class Force:
+    """A force element (spring-damper, torsion spring, cable loop, motor, latch, point force)."""
+
     name: str
     type: str
     params: dict                   # the checked keys of the table (numbers as float)
@@ -110,6 +134,8 @@ class Force:
 
 @dataclass(frozen=True)
 class Variant:
+    """A model variant: the mode set each flexible body takes in it."""
+
     name: str
     description: str
     modes: dict                    # body name -> mode set name (patterns expanded)
@@ -117,6 +143,8 @@ class Variant:
 
 @dataclass(frozen=True)
 class Scene:
+    """A checked scene file: bodies, joints, force elements, effects, outputs, solver and variants."""
+
     source: str
     title: str
     t_end: float
@@ -140,12 +168,8 @@ class Scene:
             raise InputError(f"{self.source}: variant '{name}' is not defined (variants: {_names(self.variants)})")
         bodies = dict(self.bodies)
         for body, ms in self.variants[name].modes.items():
-            b = bodies[body]
-            bodies[body] = FlexibleBody(b.name, b.body_file, b.body_file_arg, ms, b.overrides, b.effects,
-                                        b.placement, b.interfaces)
-        return Scene(self.source, self.title, self.t_end, self.output, self.gravity, self.effects, bodies,
-                     self.mode_sets, self.joints, self.forces, self.variants, self.text, self.solver,
-                     self.ground_markers)
+            bodies[body] = dataclasses.replace(bodies[body], modes=ms)
+        return dataclasses.replace(self, bodies=bodies)
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -211,13 +235,41 @@ def _placement(src, where, t) -> Placement:
 
 # ---------------------------------------------------------------------------------------------- parsing
 
-def load_scene(path: str) -> Scene:
-    """Read and check the scene file ``path`` (body files it names are read, not reduced)."""
+def load_scene(path: str, body_overrides: dict | None = None) -> Scene:
+    """Read and check the scene file ``path`` (body files it names are read, not reduced).
+
+    ``body_overrides`` ({body-file key: value}) are added to every flexible body's own overrides.
+    """
     raw, text = read_toml(path, "scene file")
-    return parse_scene(raw, source=path, text=text)
+    return parse_scene(raw, source=path, text=text, body_overrides=body_overrides)
 
 
-def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
+class BodyFiles:
+    """The body files of one scene, each read once per distinct use: (file, overrides, mode set).
+
+    Six panels from one body file with the same overrides and mode set share one BodyFile.
+    """
+
+    def __init__(self):
+        self._loaded: dict = {}
+
+    def get(self, path: str, overrides: dict):
+        """The BodyFile at ``path`` with ``overrides`` ({dotted.key: value}) applied, read on first use."""
+        from reduction.body_file import load_body_file
+
+        key = (path, json.dumps(overrides, sort_keys=True, default=str))
+        if key not in self._loaded:
+            self._loaded[key] = load_body_file(path, dict(overrides))
+        return self._loaded[key]
+
+
+def parse_scene(raw: dict, source: str = "scene", text: str = "", body_overrides: dict | None = None) -> Scene:
+    """Check the parsed TOML tables ``raw`` of a scene file and build its Scene (``source`` names it in errors).
+
+    Every body file is read once per distinct use (file, overrides, mode set); the flexible bodies carry
+    what was read (FlexibleBody.resolved), so the plan and simulate read no body file again.
+    ``body_overrides`` are added to every flexible body's own overrides (``set``).
+    """
     src = os.path.basename(source)
     base = os.path.dirname(os.path.abspath(source))
     _known(src, raw, TOP_KEYS, "the top level")
@@ -243,9 +295,7 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
     effects = tuple(effects)
 
     gravity = _vec3(src, "scene.gravity", sc["gravity"]) if "gravity" in sc else None
-    if "gravity" in effects and gravity is None:
-        raise InputError(f"{src}: scene.effects lists 'gravity' but no gravity vector is given; add "
-                         "gravity = [0.0, 0.0, -9.81] (m/s²) or remove 'gravity' from effects")
+    _effects.check_scene(src, effects, gravity)
 
     mode_sets = raw.get("mode_sets", {})
     _known(src, mode_sets, tuple(mode_sets), "[mode_sets]")
@@ -267,6 +317,7 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
     if not isinstance(bodies_raw, dict):
         raise InputError(f"{src}: bodies must be tables [bodies.NAME]")
     bodies = {}
+    files = BodyFiles()
     for name, t in bodies_raw.items():
         if name == GROUND:
             raise InputError(f"{src}: [bodies.{GROUND}]: '{GROUND}' is the fixed inertial frame; give its markers "
@@ -277,7 +328,7 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
         if kind == "rigid":
             bodies[name] = _rigid(src, name, t)
         elif kind == "flexible":
-            bodies[name] = _flexible(src, base, name, t, effects, mode_sets)
+            bodies[name] = _flexible(src, base, name, t, effects, mode_sets, files, body_overrides or {})
         else:
             raise InputError(f"{src}: bodies.{name}.kind = {kind!r}: must be \"rigid\" (mass, com, inertia, markers) "
                              "or \"flexible\" (body = \"BODY.toml\", modes = \"...\")")
@@ -287,7 +338,7 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "") -> Scene:
     variants = _variants(src, raw.get("variants", {}), bodies, mode_sets)
     output = _output(src, raw.get("output", {}), bodies, t_end)
     solver = _solver(src, raw.get("solver", {}), output, t_end)
-    _check_mode_sets(src, bodies, mode_sets, variants)
+    bodies = _check_mode_sets(src, bodies, mode_sets, variants, files)
     return Scene(source, title, t_end, output, gravity, effects, bodies, dict(mode_sets), joints, forces, variants,
                  text, solver, ground_markers)
 
@@ -348,9 +399,7 @@ def _rigid(src, name, t) -> RigidBody:
     return RigidBody(name, mass, com, J, markers, _placement(src, where, t))
 
 
-def _flexible(src, base, name, t, scene_effects, mode_sets) -> FlexibleBody:
-    from reduction.body_file import load_body_file
-
+def _flexible(src, base, name, t, scene_effects, mode_sets, files, body_overrides) -> FlexibleBody:
     where = f"bodies.{name}"
     _known(src, t, FLEX_KEYS, f"[{where}] (kind = \"flexible\")")
     if "body" not in t:
@@ -368,42 +417,27 @@ def _flexible(src, base, name, t, scene_effects, mode_sets) -> FlexibleBody:
     if not isinstance(overrides, dict):
         raise InputError(f"{src}: {where}.set must be a table of body-file keys, "
                          "e.g. set = {\"options.geometric_stiffness\" = true}")
-    bf = load_body_file(path, dict(overrides))
+    overrides = {**overrides, **body_overrides}
+    bf = files.get(path, overrides)
     body_effects = t.get("effects")
     if body_effects is None:
-        eff = tuple(e for e in scene_effects if e in BODY_EFFECTS)
+        eff = _effects.body_effects(scene_effects)
     else:
         if not isinstance(body_effects, list) or any(e not in BODY_EFFECTS for e in body_effects):
             raise InputError(f"{src}: {where}.effects = {body_effects!r}: must be a list from "
                              f"{', '.join(BODY_EFFECTS)} (the body's own; they replace the scene's body effects)")
         eff = tuple(body_effects)
-    if eff and "flexibility" not in eff:
-        raise InputError(f"{src}: {where}: effects {', '.join(eff)} need 'flexibility' on the body (a body "
-                         "without it moves rigidly); add 'flexibility' or drop them")
-    _check_support(src, where, arg, bf, eff)
-    return FlexibleBody(name, path, arg, modes, dict(overrides), eff, _placement(src, where, t),
-                        tuple(bf.carries))
+    _effects.check_body(src, where, arg, bf, eff)
+    return FlexibleBody(name, path, arg, modes, overrides, eff, _placement(src, where, t),
+                        tuple(bf.carries), resolved={DEFAULT_MODES: bf})
 
 
-def _check_support(src, where, arg, bf, effects) -> None:
-    """The body file must ask for the data each effect needs."""
-    if "geometric_stiffening" in effects and not bf.geometric_stiffness:
-        raise InputError(f"{src}: effect 'geometric_stiffening' on {where}: body file '{arg}' does not ask for "
-                         "geometric stiffness; add geometric_stiffness = true under [options] there, or "
-                         f"set = {{\"options.geometric_stiffness\" = true}} in [{where}], or drop the effect")
-    if "second_order" in effects and not bf.second_order:
-        raise InputError(f"{src}: effect 'second_order' on {where}: body file '{arg}' does not ask for second-order "
-                         "terms; add second_order = true under [options] there, or "
-                         f"set = {{\"options.second_order\" = true}} in [{where}], or drop the effect")
-    if "structural_damping" in effects and bf.damping.type == "none":
-        raise InputError(f"{src}: effect 'structural_damping' on {where}: body file '{arg}' defines no damping; "
-                         "add damping = {type = \"modal\", ratio = 0.005} under [options] there, or drop the effect")
+def _check_mode_sets(src, bodies, mode_sets, variants, files) -> dict:
+    """Every mode set a body can take (its own, and each variant's) must be valid for its body file.
 
-
-def _check_mode_sets(src, bodies, mode_sets, variants) -> None:
-    """Every mode set a body can take (its own, and each variant's) must be valid for its body file."""
-    from reduction.body_file import load_body_file
-
+    Returns the bodies with each such mode set's BodyFile in ``resolved``.
+    """
+    out = dict(bodies)
     for name, b in bodies.items():
         if b.kind != "flexible":
             continue
@@ -411,13 +445,16 @@ def _check_mode_sets(src, bodies, mode_sets, variants) -> None:
         for v in variants.values():
             if name in v.modes:
                 taken.setdefault(v.modes[name], f"variant '{v.name}'")
+        resolved = dict(b.resolved)
         for ms, why in taken.items():
             if ms == DEFAULT_MODES:
                 continue
             try:
-                load_body_file(b.body_file, {**b.overrides, "modes": dict(mode_sets[ms])})
+                resolved[ms] = files.get(b.body_file, {**b.overrides, "modes": dict(mode_sets[ms])})
             except InputError as exc:
                 raise InputError(f"{src}: mode set '{ms}' ({why}) does not fit body '{name}': {exc}") from None
+        out[name] = dataclasses.replace(b, resolved=resolved)
+    return out
 
 
 def _marker(src, where, body, marker, bodies, ground_markers, *, optional_on_ground=False):

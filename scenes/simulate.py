@@ -6,10 +6,11 @@
                  ─► GeneralizedAlpha, fixed step [solver].dt, outputs every [output].dt
                  ─► DIR/results.h5, DIR/outputs.csv, DIR/plots/*.png, DIR/summary.json
 
-Only what the scene's effects call for is read or assembled: a body without ``flexibility`` is
-rigid with the file's mass properties; unit geometric stiffness matrices are used only with
-``geometric_stiffening``; structural damping only with ``structural_damping``; gravity only with
-``gravity``. The multibody run is serial (rank 0); the reductions run on all ranks.
+Only what the scene's effects call for is read or assembled (the terms each effect switches on are
+scenes/effects.py's table): a body without ``flexibility`` is rigid with the file's mass properties;
+unit geometric stiffness matrices are used only with ``geometric_stiffening``; structural damping
+only with ``structural_damping``; gravity only with ``gravity``. The multibody run is serial (rank 0);
+the reductions run on all ranks. scenes/run.py runs the whole pipeline (``run_scene``).
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from core.errors import InputError
 from core.parallel import run_on_root
+from scenes import effects
 from scenes.scene import GROUND, Scene
 
 #: bare --set keys and the table they belong to
@@ -30,26 +32,14 @@ SET_ALIASES = {"t_end": "scene.t_end", "title": "scene.title", "effects": "scene
 
 
 def load_scene_with(path: str, overrides: dict | None = None, body_overrides: dict | None = None) -> Scene:
-    """The scene at ``path`` with ``--set`` overrides ({dotted key: value}) applied before it is checked, and
-    ``body_overrides`` ({body-file key: value}, e.g. {"mesh.size": 0.3}) added to every flexible body's
-    body-file overrides (so they reach the plan's content hashes and `nomo reduce --set`)."""
-    import dataclasses
+    """The scene at ``path`` with ``--set`` overrides ({dotted key: value}) applied before it is checked.
 
+    ``body_overrides`` ({body-file key: value}, e.g. {"mesh.size": 0.3}) are added to every flexible
+    body's body-file overrides (so they reach the plan's content hashes and `nomo reduce --set`); the
+    body files are read once, with them (scenes.scene.parse_scene).
+    """
     from reference.input_checks import read_toml, set_dotted
     from scenes.scene import parse_scene
-
-    if body_overrides:
-        sc = load_scene_with(path, overrides)
-        bodies = {n: (dataclasses.replace(b, overrides={**b.overrides, **body_overrides}) if b.kind == "flexible"
-                      else b) for n, b in sc.bodies.items()}
-        if not any(b.kind == "flexible" for b in bodies.values()):
-            raise InputError(f"--body-set: scene '{path}' has no flexible body to apply it to")
-        for n, b in bodies.items():
-            if b.kind == "flexible":
-                from reduction.body_file import load_body_file
-
-                load_body_file(b.body_file, b.overrides)        # the keys are checked here, before any work
-        return dataclasses.replace(sc, bodies=bodies)
 
     raw, text = read_toml(path, "scene file")
     for key, value in (overrides or {}).items():
@@ -70,23 +60,23 @@ def load_scene_with(path: str, overrides: dict | None = None, body_overrides: di
             set_dotted(hits[0], sub, value)
             continue
         set_dotted(raw, dotted, value)
-    return parse_scene(raw, source=path, text=text)
+    scene = parse_scene(raw, source=path, text=text, body_overrides=body_overrides)
+    if body_overrides and not any(b.kind == "flexible" for b in scene.bodies.values()):
+        raise InputError(f"--body-set: scene '{path}' has no flexible body to apply it to")
+    return scene
 
 
 # ================================================================================= artifacts
-def ensure_modal_data(plan, scene: Scene, comm=None, progress=None) -> dict:
+def ensure_modal_data(plan, comm, progress=None) -> dict:
     """{body name: modal data path}: every missing modal data file of ``plan`` computed into its cache.
 
-    Files are written under a temporary name and renamed, so an interrupted run leaves no partial file.
-    Bodies with equal artifacts (six panels from one body file) share one computation.
+    Collective on ``comm``. Each body's BodyFile is the plan's (read once, by the scene). Files are
+    written under a temporary name and renamed, so an interrupted run leaves no partial file. Bodies
+    with equal artifacts (six panels from one body file) share one computation.
     """
-    from mpi4py import MPI
-
-    from reduction.body_file import load_body_file
     from reduction.modal_data import write_modal_data
     from reduction.reduce_body import reduce_body
 
-    comm = comm or MPI.COMM_WORLD
     say = progress or (lambda msg: None)
     paths, done = {}, set()
     for b in plan.bodies:
@@ -98,8 +88,7 @@ def ensure_modal_data(plan, scene: Scene, comm=None, progress=None) -> dict:
             continue
         done.add(art.hash)
         say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
-        bf = load_body_file(scene.bodies[b.body].body_file, b.overrides)
-        red = reduce_body(bf, comm, progress=progress, command_line=art.command or "")
+        red = reduce_body(b.resolved, comm, progress=progress, command_line=art.command or "")
         def write(path=art.path, data=red.data):
             os.makedirs(os.path.dirname(path), exist_ok=True)
             write_modal_data(path, data)          # atomic: a temporary file beside it, renamed when complete
@@ -145,18 +134,13 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
     )
     from multibody.joints import FixedJoint, InlineJoint, PinnedRevoluteJoint, PrismaticJoint
 
-    gravity = scene.gravity if "gravity" in scene.effects else None
-    sys = System(gravity=gravity)
+    sys = System(**effects.system_terms(scene.effects, scene.gravity))
     bodies = {}
     for name, b in scene.bodies.items():
         if b.kind == "rigid":
             body = rigid_body(name, b.mass, b.com, np.asarray(b.inertia), markers=dict(b.markers))
         else:
-            eff = b.effects
-            body = flexible_body(modal_paths[name], name, flexible="flexibility" in eff,
-                                 damping="structural_damping" in eff and "flexibility" in eff,
-                                 geometric_stiffening="geometric_stiffening" in eff and "flexibility" in eff,
-                                 second_order="second_order" in eff and "flexibility" in eff)
+            body = flexible_body(modal_paths[name], name, **effects.body_terms(b.effects))
         sys.add_body(body)
         sys.set_initial(body, position=b.placement.position, orientation=np.asarray(b.placement.rotation))
         bodies[name] = body
@@ -340,6 +324,8 @@ def _reaction_norm(sys, state, name) -> float:
 # ================================================================================= run
 @dataclass
 class Outcome:
+    """A finished run: the system it ran, the integrator's result, the JSON summary and the wall time (s)."""
+
     setup: Setup
     result: object
     summary: dict

@@ -6,6 +6,7 @@ from reference.materials import Material, material
 
 
 def add_material_argument(p) -> None:
+    """Add the repeatable --material option to the parser ``p``."""
     p.add_argument(
         "--material", action="append", default=[], metavar="M",
         help="library name (steel, aluminium, titanium, cfrp_qi, panel_sandwich) or E=..,nu=..,rho=.. "

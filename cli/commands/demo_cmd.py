@@ -7,7 +7,6 @@ and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json.
 """
 from __future__ import annotations
 
-import argparse
 import os
 
 from mpi4py import MPI
@@ -19,6 +18,7 @@ DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployme
 
 
 def register(sub) -> None:
+    """Add `nomo demo` to the sub-command parsers ``sub``."""
     p = sub.add_parser("demo", help="the main job end to end on built-in defaults (the solar-array deployment)")
     p.add_argument("-o", "--output", default="demo-output", metavar="DIR", help="output folder (default demo-output)")
     p.add_argument("--t-end", type=float, default=None, metavar="S", help="simulate S seconds instead of the "
@@ -28,18 +28,22 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from cli.commands import simulate_cmd
+    """`nomo demo`: the system header, then the library scene run by scenes.run.run_scene on COMM_WORLD."""
+    from cli.commands.simulate_cmd import format_summary
     from cli.system_info import format_info, system_info
+    from scenes.library import path_for
+    from scenes.run import run_scene
 
-    con = Console(MPI.COMM_WORLD)
+    comm = MPI.COMM_WORLD
+    con = Console(comm)
     con.out(f"nomo demo: the {DEMO_SCENE.replace('_', ' ')} scene on a coarse mesh (mesh.size = {DEMO_MESH_SIZE} m)")
     con.out(format_info(system_info()))
     con.out()
     out = os.path.abspath(args.output)
-    sim = argparse.Namespace(scene=DEMO_SCENE, output=out, variant=args.variant, cache=os.path.join(out, "cache"),
-                             set=[] if args.t_end is None else [f"t_end={args.t_end!r}"],
-                             body_set=[f"mesh.size={DEMO_MESH_SIZE!r}"], no_plots=False, json=False, quiet=False)
-    rc = simulate_cmd.run(sim)
+    run = run_scene(path_for(DEMO_SCENE), out, comm=comm, variant=args.variant, cache=os.path.join(out, "cache"),
+                    overrides={} if args.t_end is None else {"t_end": args.t_end},
+                    body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")
+    con.out(format_summary(run.summary, out))
     con.out(f"plots: {os.path.join(out, 'plots')}; summary: {os.path.join(out, 'summary.json')}; "
             f"wall time {con.elapsed():.1f} s")
-    return rc
+    return 0

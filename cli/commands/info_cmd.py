@@ -11,6 +11,7 @@ from core.errors import InputError
 
 
 def register(sub) -> None:
+    """Add `nomo info` to the sub-command parsers ``sub``."""
     p = sub.add_parser("info", help="what a file holds; --system: the libraries in use")
     p.add_argument("file", nargs="?", metavar="FILE")
     p.add_argument("--system", action="store_true", help="BLAS, DOLFINx, PETSc, SLEPc and MPI in use")
@@ -20,6 +21,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """`nomo info`: describe a .msh or .h5 file, or (--system) the libraries in use."""
     con = Console(MPI.COMM_WORLD, quiet=True)
     if args.system:
         from cli.system_info import format_info, system_info
@@ -77,6 +79,7 @@ def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
 
 
 def format_mesh_info(info: dict) -> str:
+    """mesh_info's dict as readable lines: counts, physical volumes and surfaces, mass, quality."""
     lines = [
         f"{info['file']}: {info['nodes']} nodes, {info['cells']} {info['cell_type']} cells "
         f"(geometry order {info['geometry_order']})",
@@ -130,6 +133,7 @@ def modal_info(path: str) -> dict:
 
 
 def format_modal_info(info: dict) -> str:
+    """modal_info's dict as readable lines: body, modes, interfaces, datasets, provenance."""
     b = info["body"]
     frame = b["frame"] + (f" at {b['frame_interface']}" if b.get("frame_interface") else "")
     lines = [f"{info['file']}: {info['schema']}, '{b['title']}' ({b['body_file']})",

@@ -6,6 +6,7 @@ from core.errors import InputError
 
 
 def register(sub) -> None:
+    """Add `nomo mesh` to the sub-command parsers ``sub``."""
     p = sub.add_parser("mesh", help="write a parametric body mesh (gmsh .msh)",
                        description="Builders: bar, plate, panel, yoke, antiroll_bar. `nomo mesh NAME --help-params` "
                                    "lists a builder's dimensions and interface patches.")
@@ -24,17 +25,8 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def mesh_options(name: str, args):
-    """The builder's default options with the command line's changes."""
-    from meshes import registry
-
-    opts = registry.default_options(name)
-    changes = {k: getattr(args, k) for k in ("size", "hex", "layers", "refine") if getattr(args, k) is not None}
-    changes["order"] = args.order
-    return opts.with_(**changes)
-
-
 def run(args) -> int:
+    """`nomo mesh NAME -o FILE.msh`: validate the dimensions and options, build, check and write the mesh."""
     from meshes import registry
 
     con = Console()
@@ -48,7 +40,7 @@ def run(args) -> int:
     if not args.output.endswith(".msh"):
         raise InputError(f"-o {args.output}: the mesh is written in gmsh format; give a name ending in .msh")
     params = registry.validate(args.name, registry.parse_sets(args.set))
-    options = mesh_options(args.name, args)
+    options = registry.mesh_options(args.name, args)     # --size, --order, --hex/--tet, --layers, --refine
     con.progress(f"meshing {args.name} ({'hexahedra' if options.hex else 'tetrahedra'}, order {options.order})")
     report = registry.write_mesh(args.name, options, params, args.output)
     con.out(f"{args.output}: {report.n_nodes} nodes, {report.n_cells} {report.cell_type} cells, "

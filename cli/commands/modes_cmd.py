@@ -11,6 +11,7 @@ from core.errors import InputError
 
 
 def register(sub) -> None:
+    """Add `nomo modes` to the sub-command parsers ``sub``."""
     p = sub.add_parser("modes", help="eigenfrequencies and mode shapes of a mesh (SLEPc)",
                        description="The N lowest eigenfrequencies with vector Lagrange elements of the given "
                                    "degree; free-free when nothing is fixed (the six rigid-body modes are "
@@ -45,6 +46,7 @@ def validate(args) -> dict:
 
 
 def run(args) -> int:
+    """`nomo modes`: the lowest eigenfrequencies of a mesh on COMM_WORLD, mode shapes written as XDMF."""
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     checked = validate(args)

@@ -5,6 +5,7 @@ from cli.console import Console
 
 
 def register(sub) -> None:
+    """Add `nomo plan` to the sub-command parsers ``sub``."""
     p = sub.add_parser("plan", help="what a scene needs computed (meshes, modal data) and what is cached",
                        description="Checks a scene file, turns its effects into the artifacts each body needs "
                                    "(mesh, modal data with or without unit geometric stiffness matrices and "
@@ -19,6 +20,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """`nomo plan`: the scene's plan as a table (or JSON); nothing is computed."""
     from scenes.library import resolve
     from scenes.plan import format_plan, make_plan
     from scenes.scene import load_scene

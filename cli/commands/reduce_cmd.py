@@ -14,6 +14,7 @@ from core.parallel import run_on_root
 
 
 def register(sub) -> None:
+    """Add `nomo reduce` to the sub-command parsers ``sub``."""
     p = sub.add_parser("reduce", help="reduce a body (body file) to a modal data file (.h5)",
                        description="Eigenmodes and frequency-response modes of a body, orthogonalised and "
                                    "deselected, with the floating-frame invariants, interface motions and "
@@ -30,28 +31,14 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _overrides(items) -> dict:
-    import tomllib
-
-    out = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set '{item}': expected KEY=VALUE, e.g. --set modes.eigen=12")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = text
-    return out
-
-
 def validate(args):
     """All checks that need no mesh (the same on every rank, before any collective)."""
     from reduction.body_file import load_body_file
+    from reference.input_checks import parse_overrides
 
     if not args.body.endswith(".toml"):
         raise InputError(f"body file '{args.body}': expected a .toml body file (docs/body-files.md)")
-    bf = load_body_file(args.body, _overrides(args.set))
+    bf = load_body_file(args.body, parse_overrides(args.set))
     out = args.output or os.path.splitext(args.body)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: the modal data file is HDF5; give a name ending in .h5")
@@ -68,6 +55,7 @@ def validate(args):
 
 
 def run(args) -> int:
+    """`nomo reduce`: the body file reduced on COMM_WORLD, the modal data file (and Exudyn file) written."""
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     bf, out = validate(args)

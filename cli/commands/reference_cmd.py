@@ -12,6 +12,7 @@ from core.errors import InputError
 
 
 def register(sub) -> None:
+    """Add `nomo reference` to the sub-command parsers ``sub``."""
     p = sub.add_parser("reference", help="a nodal reference solution of a case file",
                        description="Linear static (A), prestressed and buckling (B), geometrically nonlinear "
                                    "static, or transient, as the case's [analysis] type says (docs/case-files.md).")
@@ -24,26 +25,13 @@ def register(sub) -> None:
     p.set_defaults(run=run)
 
 
-def parse_overrides(items) -> dict:
-    import tomllib
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set {item!r}: expected KEY=VALUE, e.g. --set analysis.steps=20")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = value
-    return out
-
-
 def run(args) -> int:
+    """`nomo reference`: the case's nodal analysis on COMM_WORLD, the result file written."""
     from core.files import staged_files
     from reference.analyses import runner
     from reference.case import load_case
     from reference.dolfinx_compat import versions
+    from reference.input_checks import parse_overrides
     from reference.model import build_model
     from reference.results import write_results
 
@@ -52,7 +40,7 @@ def run(args) -> int:
     out = args.output or os.path.splitext(args.case)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: results are HDF5; give a name ending in .h5")
-    case = load_case(args.case, parse_overrides(args.set))
+    case = load_case(args.case, parse_overrides(args.set, example="analysis.steps=20"))
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
     model.output_path = out

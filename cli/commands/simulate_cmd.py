@@ -6,11 +6,10 @@ import os
 from mpi4py import MPI
 
 from cli.console import Console
-from core.errors import InputError
-from core.parallel import run_on_root
 
 
 def register(sub) -> None:
+    """Add `nomo simulate` to the sub-command parsers ``sub``."""
     p = sub.add_parser("simulate", help="run a scene: missing modal data computed (cached), then the simulation",
                        description="Checks the scene, computes the modal data its plan lacks (cached by content "
                                    "hash, see `nomo plan`), builds the multibody system with only the effects the "
@@ -33,57 +32,29 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from cli.commands.reduce_cmd import _overrides
+    """`nomo simulate`: the scene run by scenes.run.run_scene on COMM_WORLD; the summary printed (or JSON)."""
+    from reference.input_checks import parse_overrides
     from scenes.library import resolve
-    from scenes.plan import make_plan
-    from scenes.simulate import ensure_modal_data, load_scene_with
+    from scenes.run import run_scene
 
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     path = resolve(args.scene)
-    scene = load_scene_with(path, _overrides(args.set), _overrides(args.body_set))
-    if args.variant is not None:
-        scene.with_variant(args.variant)            # checks the name before any work
-    sc = scene.with_variant(args.variant)
     stem = os.path.splitext(os.path.basename(path))[0]
     outdir = os.path.abspath(args.output or (stem + (f"-{args.variant}" if args.variant else "")))
-    parent = os.path.dirname(outdir)
-    if not os.path.isdir(parent):
-        raise InputError(f"-o {args.output}: folder '{parent}' does not exist; create it first")
-    if os.path.exists(outdir) and not os.path.isdir(outdir):
-        raise InputError(f"-o {args.output}: '{outdir}' is a file; give a folder for the results")
-
-    plan = make_plan(scene, args.variant, args.cache)
-    todo = sorted({b.modal_data.hash for b in plan.bodies if b.modal_data is not None and not b.modal_data.cached})
-    con.progress(f"scene {sc.title}: {len(sc.bodies)} bodies, {len(sc.joints)} joints, {len(sc.forces)} force "
-                 f"elements; effects {', '.join(sc.effects) or 'none'}; {len(todo)} modal data file(s) to compute")
-    paths = ensure_modal_data(plan, sc, comm, progress=con.progress)
-
-    summary = run_on_root(comm, lambda: _simulate(sc, paths, outdir, args, con), what="simulation")
+    run = run_scene(path, outdir, comm=comm, variant=args.variant, cache=args.cache,
+                    overrides=parse_overrides(args.set, example="t_end=20"),
+                    body_overrides=parse_overrides(args.body_set, "--body-set", "mesh.size=0.3"),
+                    plots=not args.no_plots, progress=con.progress, out_name=f"-o {args.output}")
     if args.json:
-        con.json(summary)
+        con.json(run.summary)
         return 0
-    con.out(format_summary(summary, outdir))
+    con.out(format_summary(run.summary, outdir))
     return 0
 
 
-def _simulate(sc, paths, outdir, args, con) -> dict:
-    from scenes.simulate import build_system, run_setup, write_results
-
-    setup = build_system(sc, paths)
-    setup.system.assemble()
-    n_b = sum(b.n_modes for b in setup.bodies.values())
-    con.progress(f"system: {len(setup.bodies)} bodies ({n_b} modal coordinates), {setup.system.n_w} velocities, "
-                 f"{setup.system.n_c} constraint equations; dt {sc.solver['dt']:g} s to t_end {sc.t_end:g} s")
-    outcome = run_setup(setup, progress=con.progress)
-    outcome.summary["variant"] = args.variant
-    files = write_results(outdir, outcome, args.variant, plots=not args.no_plots)
-    outcome.summary["files"] = files
-    con.progress(f"wrote {len(files)} files to {outdir}")
-    return outcome.summary
-
-
 def format_summary(s: dict, outdir: str) -> str:
+    """The run's summary as a few readable lines: final angles, latch times, hinge spread, counters, warnings."""
     lines = [f"{s['title']}" + (f" ({s['variant']})" if s.get("variant") else "") + f": t = {s['t_end']:g} s"]
     if s["final_joint_angles_deg"]:
         lines.append("final hinge angles [deg]: " + ", ".join(f"{k} {v:.3f}" for k, v in

@@ -83,7 +83,7 @@ def test_two_ranks_give_the_serial_frequencies(bar_msh):
     # clamped one's) from the same mesh. This slender bar has ω_max²/ω₁² = 7e9: ~7e-4 for mode 1, falling
     # as 1/f² to ~6e-7 for mode 8 — a partition error (a lost or doubled cell contribution) shifts every
     # mode alike by ~1e-4 or more, which the higher modes catch.
-    eb = elastic_body(read_msh(str(bar_msh)), degree=2, materials="E=210e9,nu=0,rho=7850")
+    eb = elastic_body(read_msh(str(bar_msh), MPI.COMM_WORLD), degree=2, materials="E=210e9,nu=0,rho=7850")
     w2max = omega_max_sq(assemble_stiffness(eb), assemble_mass(eb))
     bound = eig_bound(w2max, (2 * math.pi * f1) ** 2)
     print("1 vs 2 ranks:", np.abs(f2 / f1 - 1), "bounds", bound)

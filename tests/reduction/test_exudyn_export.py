@@ -66,12 +66,12 @@ def _body(frame: dict):
 
 @pytest.fixture(scope="module")
 def buckens():
-    return reduce_body(_body({"type": "buckens"}))
+    return reduce_body(_body({"type": "buckens"}), MPI.COMM_WORLD)
 
 
 @pytest.fixture(scope="module")
 def clamped():
-    return reduce_body(_body({"type": "clamped", "interface": "root"}))
+    return reduce_body(_body({"type": "clamped", "interface": "root"}), MPI.COMM_WORLD)
 
 
 def _field_bounds(result) -> dict:

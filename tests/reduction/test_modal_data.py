@@ -87,7 +87,8 @@ def reduced():
         "modes": {"eigen": 3, "frm": ["tip"], "omega0": 100.0},
         "options": {"mode_shapes": True, "stress_modes": True, "damping": {"type": "rayleigh", "beta": 1e-5}},
     }
-    return reduce_body(parse_body_file(raw, source="bar.toml", text="# the body file\n"), command_line="nomo test")
+    return reduce_body(parse_body_file(raw, source="bar.toml", text="# the body file\n"), MPI.COMM_WORLD,
+                       command_line="nomo test")
 
 
 @pytest.mark.roundoff

@@ -511,7 +511,7 @@ def _bar_body(**extra_modes):
 
 @pytest.mark.roundoff
 def test_nomo_reduce_writes_second_order_tensors_and_modal_derivatives(tmp_path):
-    red = reduce_body(_bar_body(modal_derivatives=2))
+    red = reduce_body(_bar_body(modal_derivatives=2), MPI.COMM_WORLD)
     kinds = [f["kind"] for f in red.summary["frequencies_hz"]]
     assert kinds.count("modal_derivative") == 3, kinds       # θ11, θ12, θ22 of the first two eigenmodes
     assert any("modal derivatives" in s for s in red.summary["recipe_steps"])

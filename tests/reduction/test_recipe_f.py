@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from reduction.eigenmodes import eigenmodes
 from reduction.frm import frequency_response_modes
@@ -37,7 +38,7 @@ F_A_HZ = 100.0        # upper frequency of interest: eigenmodes to 200 Hz, frm k
 def lc3():
     case = load_case(f"{ROOT}/examples/reference/antiroll_bar_lc3.toml",
                      {"mesh.size": 0.019, "analysis.type": "linear_static"})
-    model = build_model(case)
+    model = build_model(case, MPI.COMM_WORLD)
     assert not model.dirichlet and len(model.constraint_vecs) == 6   # K, M are the free bar's
     u, _ = linear_static.solve(model)
     return model, model.interfaces["p20"].motion(u)

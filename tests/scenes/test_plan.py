@@ -96,17 +96,20 @@ def test_cache_hit(tmp_path, capsys):
 
 def test_the_reduce_command_asks_for_the_planned_body(tmp_path):
     """The printed `nomo reduce ... --set` arguments give the body file the plan hashed."""
-    from cli.commands.reduce_cmd import _overrides
     from reduction.body_file import load_body_file
+    from reference.input_checks import parse_overrides
 
     s = load_scene(path_for("solar_array_deployment"))
     for b in make_plan(s, "yoke5frm_panel5frm", str(tmp_path)).bodies[:2]:
         argv = shlex.split(b.modal_data.command)
         sets = [argv[i + 1] for i, a in enumerate(argv) if a == "--set"]
         via_cli = load_body_file(os.path.join(os.getcwd(), argv[2]) if not os.path.isabs(argv[2]) else argv[2],
-                                 _overrides(sets))
+                                 parse_overrides(sets))
         planned = load_body_file(s.bodies[b.body].body_file, b.overrides)
         assert via_cli.recipe == planned.recipe
+        # the BodyFile the plan carries (read once by the scene, the effects' flags set) is the one the
+        # overrides give when the file is read again
+        assert b.resolved == planned
         assert via_cli.geometric_stiffness is True and via_cli.second_order is False
 
 

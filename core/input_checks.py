@@ -14,23 +14,6 @@ from core.errors import InputError
 __all__ = ["boolean", "known_keys", "number", "parse_overrides", "read_toml", "set_dotted"]
 
 
-def parse_overrides(items, example: str = "analysis.steps=20") -> dict:
-    """``--set KEY=VALUE`` items as {dotted key: value}; a value is read as TOML (1e3, true, [1, 2]), else kept as text.
-
-    example: a valid item for this command, shown in the error for a malformed one.
-    """
-    out = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise InputError(f"--set {item!r}: expected KEY=VALUE, e.g. --set {example}")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key.strip()] = text
-    return out
-
-
 def set_dotted(raw: dict, key: str, value) -> None:
     """Apply a ``--set a.b.c=value`` override to a parsed TOML tree."""
     parts = key.split(".")
@@ -40,6 +23,25 @@ def set_dotted(raw: dict, key: str, value) -> None:
         if not isinstance(d, dict):
             raise InputError(f"--set {key}: '{p}' is not a table")
     d[parts[-1]] = value
+
+
+def parse_overrides(items, option: str = "--set", example: str = "modes.eigen=12") -> dict:
+    """``["modes.eigen=12", "title=bar"]`` -> ``{"modes.eigen": 12, "title": "bar"}``: overrides for set_dotted.
+
+    A value is read as a TOML value (numbers, booleans, arrays, inline tables, quoted strings);
+    one that is not valid TOML stays the string as written. ``option`` and ``example`` name the
+    command-line option in the message of an item without ``=``.
+    """
+    out = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{option} '{item}': expected KEY=VALUE, e.g. {option} {example}")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = text
+    return out
 
 
 def known_keys(src, table, keys, where) -> None:

@@ -13,6 +13,7 @@ from core.input_checks import parse_overrides
 
 
 def register(sub) -> None:
+    """Add `nomo reference` to the sub-command parsers ``sub``."""
     p = sub.add_parser("reference", help="a nodal reference solution of a case file",
                        description="Linear static (A), prestressed and buckling (B), geometrically nonlinear "
                                    "static, or transient, as the case's [analysis] type says (docs/case-files.md).")
@@ -26,6 +27,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    """`nomo reference`: the case's nodal analysis on COMM_WORLD, the result file written."""
     from core.files import staged_files
     from reference.analyses import runner
     from reference.case import load_case
@@ -38,7 +40,7 @@ def run(args) -> int:
     out = args.output or os.path.splitext(args.case)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: results are HDF5; give a name ending in .h5")
-    case = load_case(args.case, parse_overrides(args.set, "analysis.steps=20"))
+    case = load_case(args.case, parse_overrides(args.set, example="analysis.steps=20"))
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
     model.output_path = out

@@ -107,6 +107,9 @@ def test_the_reduce_command_asks_for_the_planned_body(tmp_path):
                                  parse_overrides(sets))
         planned = load_body_file(s.bodies[b.body].body_file, b.overrides)
         assert via_cli.recipe == planned.recipe
+        # the BodyFile the plan carries (read once by the scene, the effects' flags set) is the one the
+        # overrides give when the file is read again
+        assert b.resolved == planned
         assert via_cli.geometric_stiffness is True and via_cli.second_order is False
 
 

@@ -5,5 +5,5 @@ __all__ = [
     "augment", "block_solve", "body_file", "damping", "deselection", "eigen", "eigenmodes", "exudyn_export",
     "frm", "invariants", "modal_analysis", "modal_data", "modal_derivatives", "modeset", "orthogonalise",
     "quality", "recipe_f", "reduce_body", "reduced_svk", "rigid_modes", "selection", "static_modes",
-    "symmetric_storage", "unit_loads",
+    "unit_loads",
 ]

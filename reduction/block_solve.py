@@ -1,7 +1,7 @@
 """Many right-hand sides on one factorisation: A X = B for the columns of B at once.
 
 Two ways on the same factor (a KSP 'preonly' whose PC holds a MUMPS Cholesky/LDLᵀ
-factor, e.g. reference.linear_solver.DirectSolver.ksp):
+factor, e.g. reference.algebra.direct.DirectSolver.ksp):
 
 * ``"matsolve"``: the factor's MatMatSolve with B as a dense matrix (MUMPS solves
   all columns in one pass over the factor: one forward/backward sweep with

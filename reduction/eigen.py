@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from petsc4py import PETSc
-from slepc4py import SLEPc
 
-from core.errors import ConvergenceError, InputError, NumericalError
-from reference.petsc_options import OptionsScope, slepc_reason
+from core.errors import InputError, NumericalError
+from reference.algebra.eigen import EigenProblem, EigenSolver
+from reference.algebra.symmetric_storage import symmetric_copy
 
 DEFAULT_OPTIONS: dict[str, object] = {
     "eps_type": "krylovschur",
@@ -36,7 +36,7 @@ DEFAULT_OPTIONS: dict[str, object] = {
 # Shift σ = −(2π·1 Hz)²: keeps K − σM positive definite for free bodies (Cholesky works)
 # and sits below every elastic eigenvalue, so the nearest eigenvalues are the lowest.
 DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
-# Storage of K and M inside the solve: "sbaij" (a symmetric block copy, reduction.symmetric_storage:
+# Storage of K and M inside the solve: "sbaij" (a symmetric block copy, reference.algebra.symmetric_storage:
 # the products with M, not the factorisation, dominate; 3.2x faster on the 156k-DOF Q2 panel)
 # or "aij" (the matrices as given).
 STORAGES = ("sbaij", "aij")
@@ -86,51 +86,25 @@ def solve_eigen(
     if storage not in STORAGES:
         raise InputError(f"eigen solve: storage = {storage!r} must be one of {', '.join(STORAGES)}")
     n = int(n)
-    comm = K.getComm()
     # Purification (one more solve and product per converged vector) removes components in the null
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
     merged = {**DEFAULT_OPTIONS, **({"eps_purify": 0} if spd_mass else {}), **(options or {})}
-    scope = OptionsScope(prefix, merged)      # the user's PETSC_OPTIONS win; restored in the finally below
-
-    eps = SLEPc.EPS().create(comm)
+    # The user's PETSC_OPTIONS win over these defaults; the solver removes them again after the solve.
     copies = []
+    solver = None
     try:
         if storage == "sbaij":
-            from reduction.symmetric_storage import symmetric_copy
-
             copies = [symmetric_copy(K), symmetric_copy(M)]
         A, B = copies if copies else (K, M)
-        eps.setOptionsPrefix(prefix)
-        eps.setOperators(A, B)
-        eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
-        eps.setDimensions(nev=n)
-        eps.setTarget(shift)
-        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
-        eps.getST().setShift(shift)
-        if deflation:
-            eps.setDeflationSpace(list(deflation))
-        if progress is not None:
-            def monitor(eps_, its, nconv, eig, err):
-                progress(f"eigen: iteration {its}, {min(nconv, n)}/{n} pairs converged")
-            eps.setMonitor(monitor)
-        eps.setFromOptions()
-        eps.solve()
-        nconv = eps.getConverged()
-        its = eps.getIterationNumber()
-        if nconv < n:
-            raise ConvergenceError(
-                f"eigensolver did not converge: {nconv} of {n} pairs after {its} iterations "
-                f"(reason {slepc_reason(eps)}); raise -{prefix}eps_max_it or check the supports"
-            )
-        tol, _ = eps.getTolerances()
-        pairs = []
-        for i in range(nconv):
-            vr = K.createVecRight()
-            lam = eps.getEigenpair(i, vr).real
-            err = eps.computeError(i, SLEPc.EPS.ErrorType.RELATIVE)
-            pairs.append((lam, vr, err))
+        problem = EigenProblem(A, B, problem_type="GHEP", which="target_real", target=shift, shift=shift,
+                               transform="sinvert", deflation=tuple(deflation))
+        solver = EigenSolver(problem, n, prefix=prefix, defaults=merged, progress=progress, label="eigen",
+                             hint=f"raise -{prefix}eps_max_it or check the supports")
+        solution = solver.solve(errors=True, vectors_like=K)
+        nconv, its, tol = solution.n_converged, solution.iterations, solution.tol
+        pairs = [(pair.value.real, pair.vector, pair.error) for pair in solution.pairs]
         pairs.sort(key=lambda p: p[0])
         pairs = pairs[:n]
         residuals = np.array([p[2] for p in pairs])
@@ -152,7 +126,7 @@ def solve_eigen(
             n_converged=nconv,
         )
     finally:
-        eps.destroy()
+        if solver is not None:
+            solver.destroy()
         for c in copies:
             c.destroy()
-        scope.restore()                       # leave the global options database as we found it

@@ -14,7 +14,7 @@
       K φ = ω² M φ + C μ,   Cᵀ φ = 0
   is solved by shift-and-invert Krylov–Schur whose operator is the
   *constrained* inverse y = (K − σM)⁻¹_C M x, i.e. the solution of
-  (K − σM) y = M x − C λ, Cᵀ y = 0, from reference.constraints.ConstrainedSystem
+  (K − σM) y = M x − C λ, Cᵀ y = 0, from reference.algebra.constrained.ConstrainedSystem
   (one SPD factorisation of K − σM + γ C Cᵀ and an exact Schur step). That
   operator is M-self-adjoint on {Cᵀu = 0}, its range lies in that space, and
   its eigenvalues are 1/(ω² − σ) of the constrained problem. The residual
@@ -30,14 +30,13 @@ import math
 
 import numpy as np
 from petsc4py import PETSc
-from slepc4py import SLEPc
 
-from core.errors import ConvergenceError, InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reduction.eigen import DEFAULT_OPTIONS, DEFAULT_SHIFT, RESIDUAL_LIMIT, RIGID_FREQUENCY_HZ, solve_eigen
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
-from reference.constraints import ConstrainedInverse, ConstrainedSystem
-from reference.petsc_options import OptionsScope, slepc_reason
+from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
+from reference.algebra.eigen import EigenProblem, EigenSolver
 
 FRAMES = ("buckens", "clamped")
 # ||K r|| / (||K||_inf ||r||) above this: the analytic rigid modes are not K's null space.
@@ -170,59 +169,27 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
     if int(n) != n or n < 1:
         raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
     n = int(n)
-    comm = K.getComm()
     A = K.duplicate(copy=True)
     A.axpy(-shift, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     system = ConstrainedSystem(A, C, prefix=prefix + "constrained_")
     # The ST's linear solve is ours (PC python); only the EPS settings apply.
     merged = {k: v for k, v in {**DEFAULT_OPTIONS, **(options or {})}.items() if not k.startswith("st_")}
-    scope = OptionsScope(prefix, merged)      # restored in the finally below
-    eps = SLEPc.EPS().create(comm)
+    # The ST's shell matrix and our PC replace the factorisation of K − σM (it is never formed).
+    problem = EigenProblem(K, M, problem_type="GHEP", which="target_real", target=shift, shift=shift,
+                           transform="sinvert", inverse=ConstrainedInverse(system), mat_mode="shell")
+    solver = None
     try:
-        eps.setOptionsPrefix(prefix)
-        eps.setOperators(K, M)
-        eps.setProblemType(SLEPc.EPS.ProblemType.GHEP)
-        eps.setDimensions(nev=n)
-        eps.setTarget(shift)
-        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_REAL)
-        st = eps.getST()
-        st.setType(SLEPc.ST.Type.SINVERT)
-        st.setShift(shift)
-        st.setMatMode(SLEPc.ST.MatMode.SHELL)   # K − σM is never formed by the ST: our PC solves with it
-        ksp = st.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(ConstrainedInverse(system))
-        if progress is not None:
-            def monitor(eps_, its, nconv, eig, err):
-                progress(f"eigen (constrained): iteration {its}, {min(nconv, n)}/{n} pairs converged")
-            eps.setMonitor(monitor)
-        eps.setFromOptions()
-        # setFromOptions may reset the KSP/PC from the database; ours must stay.
-        pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(ConstrainedInverse(system))
-        eps.solve()
-        nconv = eps.getConverged()
-        its = eps.getIterationNumber()
-        if nconv < n:
-            raise ConvergenceError(
-                f"eigensolver did not converge: {nconv} of {n} pairs after {its} iterations "
-                f"(reason {slepc_reason(eps)}); raise -{prefix}eps_max_it or check the constraints")
-        tol, _ = eps.getTolerances()
-        pairs = []
-        for i in range(nconv):
-            vr = K.createVecRight()
-            lam = eps.getEigenpair(i, vr).real
-            pairs.append((lam, vr))
-        pairs.sort(key=lambda p: p[0])
-        pairs = pairs[:n]
+        solver = EigenSolver(problem, n, prefix=prefix, defaults=merged, progress=progress,
+                             label="eigen (constrained)", hint=f"raise -{prefix}eps_max_it or check the constraints")
+        solution = solver.solve()
+        its, nconv, tol = solution.iterations, solution.n_converged, solution.tol
+        pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])[:n]
     finally:
-        eps.destroy()
+        if solver is not None:
+            solver.destroy()
         system.destroy()
         A.destroy()
-        scope.restore()
     # Residual of the constrained problem: K x − λ M x = C μ for the exact pair; take out the
     # best μ (least squares in C) and measure what is left, relative as SLEPc does.
     CtC = np.array([[ci.dot(cj) for cj in C] for ci in C])

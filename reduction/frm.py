@@ -13,7 +13,7 @@
   inertia: the number of eigenvalues ω² < ω₀²) is recorded — 6 for a free
   body at ω₀ = ω₁/2, 0 for a supported one.
 * Supported bodies with interface supports: the same with Cᵀφ = 0 held
-  exactly (reference.constraints.ConstrainedSystem on K − ω₀²M).
+  exactly (reference.algebra.constrained.ConstrainedSystem on K − ω₀²M).
 * ω₀ = 0: static modes (supported) or inertia-relief modes (free), see
   reduction.static_modes.
 
@@ -32,7 +32,7 @@ from reduction.block_solve import DEFAULT_METHOD
 from reduction.eigenmodes import eigenmodes
 from reduction.modeset import ModeSet
 from reduction.static_modes import _check_loads, constrained_block_solve, inertia_relief_modes, static_modes
-from reference.constraints import ConstrainedSystem
+from reference.algebra.constrained import ConstrainedSystem
 
 
 def excitation_hz(omega0, first_hz: float | None) -> float:

@@ -29,7 +29,7 @@ from reduction.modeset import ModeSet
 from reduction.orthogonalise import gram, multi_dot
 from reduction.rigid_modes import rigid_mode_vecs
 from reduction.static_modes import _check_loads, constrained_block_solve
-from reference.constraints import ConstrainedSystem
+from reference.algebra.constrained import ConstrainedSystem
 
 
 def frequency_errors(frequencies_hz, reference_hz) -> np.ndarray:

@@ -37,7 +37,7 @@ from reduction.block_solve import DEFAULT_METHOD
 from reduction.modeset import Dropped, ModeSet
 from reduction.orthogonalise import gram, multi_dot
 from reduction.static_modes import constrained_block_solve
-from reference.constraints import ConstrainedSystem
+from reference.algebra.constrained import ConstrainedSystem
 
 # The set must be M-orthonormal for q = ΦᵀMu to be the modal coordinates.
 ORTHONORMALITY_TOL = 1e-8

@@ -2,7 +2,7 @@
 
 * **Static mode** of load p (ω₀ = 0 of the frequency response): K u = p with
   the body's supports — Dirichlet rows already in K, interface supports
-  Cᵀu = 0 held exactly by reference.constraints.ConstrainedSystem (one SPD
+  Cᵀu = 0 held exactly by reference.algebra.constrained.ConstrainedSystem (one SPD
   factorisation of K + γCCᵀ, an exact Schur step for the reactions). A load
   acting on a supported component goes straight into the support and its
   static mode is zero; orthogonalise drops it.
@@ -29,8 +29,8 @@ from core.errors import InputError, NumericalError
 from reduction.block_solve import DEFAULT_METHOD, solve_block
 from reduction.eigenmodes import rigid_body_modes
 from reduction.modeset import ModeSet
-from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, unit_vectors
-from reference.constraints import determinate_support_dofs as _support_dofs
+from reference.algebra.constrained import RELIEF_REACTION_TOL, ConstrainedSystem, unit_vectors
+from reference.algebra.constrained import determinate_support_dofs as _support_dofs
 
 
 def constrained_block_solve(system: ConstrainedSystem, rhs: list, method: str = DEFAULT_METHOD):
@@ -83,7 +83,7 @@ def static_modes(K: PETSc.Mat, loads, *, constraints=(), method: str = DEFAULT_M
 
 def determinate_support_dofs(rigid: ModeSet) -> list[int]:
     """Six global DOFs on which the rigid-body modes are independent (a 3-2-1 support), same on every rank
-    (reference.constraints.determinate_support_dofs)."""
+    (reference.algebra.constrained.determinate_support_dofs)."""
     return _support_dofs(list(rigid.vectors))
 
 

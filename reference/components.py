@@ -1,8 +1,8 @@
 """Interface components, unit loads and supports as input data: what case and body files name.
 
 Pure data and numpy (no PETSc, no DOLFINx), so that case, body and scene files parse and validate
-where the heavy stack is absent; the operators that act on them live in reference.interfaces and
-reference.constraints.
+where the heavy stack is absent; the operators that act on them live in reference.interfaces,
+reference.supports and reference.algebra.constrained.
 """
 from __future__ import annotations
 

@@ -14,12 +14,12 @@ from petsc4py import PETSc
 
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
+from reference.algebra.constrained import ConstrainedSystem
 from reference.body_mesh import BodyMesh, from_gmsh_model, read_msh
 from reference.case import Case
-from reference.constraints import ConstrainedSystem, check_no_mechanism
 from reference.elasticity import ElasticBody, assemble_mass, assemble_stiffness, assign_materials, elastic_body
 from reference.interfaces import Interface, interface
-from reference.supports import clamp_components
+from reference.supports import check_no_mechanism, clamp_components
 
 
 def load_body_mesh(case: Case, comm=MPI.COMM_WORLD) -> BodyMesh:

@@ -1,9 +1,21 @@
-"""Supports on interface patches.
+"""Supports on interface patches, and whether they hold the body.
 
-A *Dirichlet support* fixes every displacement DOF on a tagged surface patch
-(a clamp that makes the patch rigid and immovable). Constraints on the
-patch's rigid-body fit Bᵀu (selected components at an interface's reference
-point) are the alternative and live with the interface operator.
+Two kinds of support, chosen per support by the user:
+
+* ``dirichlet``: the displacement components (ux, uy, uz; default all) of
+  every node on the patch are fixed (:func:`clamp_patches`,
+  :func:`clamp_components`). A clamp that also makes the patch rigid.
+* ``interface`` (default): linear constraints on the patch's rigid-body fit
+  Bᵀu — chosen components of (ux, uy, uz, rx, ry, rz) at the interface's
+  reference point are zero ("x at point 1; x, y, z at point 7"). The patch
+  itself stays free to deform, as a bushing or a spherical joint holds it.
+  The columns C of B live with the interface operator (reference.interfaces);
+  the exact constrained solve Cᵀu = 0 is reference.algebra.constrained.
+
+Whether the supports leave a mechanism is decided before any assembly, from
+the reference points alone (:func:`check_no_mechanism`): the rigid motions
+(t, θ) give Bᵀu = (t + θ × p, θ) at an interface with reference point p, so
+the stacked constrained rows must have rank 6.
 """
 from __future__ import annotations
 
@@ -13,6 +25,7 @@ import numpy as np
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import BodyMesh
+from reference.components import COMPONENTS, skew
 
 
 def clamp_patches(V, body: BodyMesh, names) -> list:
@@ -45,3 +58,44 @@ def clamp_components(V, body: BodyMesh, surface: str, components=("ux", "uy", "u
         dofs = dolfinx.fem.locate_dofs_topological(Vi, fdim, facets)
         bcs.append(dolfinx.fem.dirichletbc(dfx.SCALAR(0.0), dofs, Vi))
     return bcs
+
+
+def rigid_rows(point, components) -> np.ndarray:
+    """Rows of the map (t, θ) -> Bᵀu for the given components at reference point ``point``."""
+    G = np.zeros((6, 6))
+    G[:3, :3] = np.eye(3)
+    G[:3, 3:] = -skew(point)  # θ × p = −p × θ
+    G[3:, 3:] = np.eye(3)
+    return G[[COMPONENTS.index(c) if isinstance(c, str) else c for c in components]]
+
+
+def check_no_mechanism(supports, points: dict[str, np.ndarray], source: str = "case") -> None:
+    """Raise InputError naming the free rigid motion if the supports do not hold the body.
+
+    points: interface name -> reference point (m). A Dirichlet support fixing all three
+    displacements of a patch holds the body by itself.
+    """
+    rows = []
+    for s in supports:
+        if s.kind == "dirichlet":
+            if len(s.components) == 3:
+                return
+            # A component-wise Dirichlet patch holds at least those translations and the
+            # rotations they imply; treat it conservatively as its fit's translations.
+            rows.append(rigid_rows(points[s.interface], s.components))
+        else:
+            rows.append(rigid_rows(points[s.interface], s.components))
+    G = np.vstack(rows) if rows else np.zeros((0, 6))
+    s_vals = np.linalg.svd(G, compute_uv=False) if G.size else np.zeros(0)
+    scale = max(1.0, max((np.linalg.norm(p) for p in points.values()), default=1.0))
+    rank = int(np.sum(s_vals > 1e-9 * scale))
+    if rank < 6:
+        _, _, vt = np.linalg.svd(G if G.size else np.zeros((1, 6)))
+        free = vt[-1]
+        t, th = free[:3], free[3:]
+        what = (f"a rotation about axis {np.round(th / np.linalg.norm(th), 3).tolist()}"
+                if np.linalg.norm(th) > 1e-6 else f"a translation along {np.round(t / np.linalg.norm(t), 3).tolist()}")
+        raise InputError(
+            f"{source}: the supports leave a mechanism ({6 - rank} free rigid-body motion(s), e.g. {what}); "
+            "fix more components (e.g. add 'rz' at one interface) so the body is held statically determinate"
+        )

@@ -64,8 +64,8 @@ from core.errors import InputError, NumericalError
 from core.files import atomic_file
 from core.parallel import run_on_root
 from reference import dolfinx_compat as dfx
+from reference.algebra.constrained import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.components import LOAD_COMPONENTS, skew
-from reference.constraints import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.geometric_stiffness import GeometricStiffness
 from reference.model import ReferenceModel
 

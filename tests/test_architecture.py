@@ -76,6 +76,42 @@ def test_lower_stacks_stay_out(package, banned):
     assert not bad, "\n".join(bad)
 
 
+ALGEBRA = os.path.join("reference", "algebra")
+DOLFINX_STACK = {"dolfinx", "ufl", "basix", "ffcx"}
+
+
+def _algebra_violations() -> list[str]:
+    """Imports of reference/algebra of the DOLFINx stack or of a project module other than core and itself."""
+    project = set(LAYERS) | {"tests", "bench", "examples", "mpi_runs"}
+    bad = []
+    for f, line, mod in _imports(ALGEBRA):
+        top = mod.split(".")[0]
+        if top in DOLFINX_STACK:
+            bad.append(f"{f}:{line} imports {mod} (the DOLFINx stack)")
+        elif top in project and top != "core" and not (mod == "reference.algebra"
+                                                        or mod.startswith("reference.algebra.")):
+            bad.append(f"{f}:{line} imports {mod} (of nomo only core and reference.algebra)")
+    return bad
+
+
+def test_the_algebra_layer_needs_no_dolfinx_and_no_other_reference_module():
+    """reference/algebra is PETSc/SLEPc only: no DOLFINx stack, and of nomo only core and itself."""
+    assert os.path.isfile(os.path.join(ROOT, ALGEBRA, "__init__.py"))
+    bad = _algebra_violations()
+    assert not bad, "reference/algebra must import only core, itself, PETSc/SLEPc and numpy:\n" + "\n".join(bad)
+
+
+def test_the_algebra_check_sees_imports_inside_functions(tmp_path, monkeypatch):
+    """Function-level imports of DOLFINx and of a DOLFINx module of reference, planted, are both reported."""
+    pkg = tmp_path / "reference" / "algebra"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("from core.errors import InputError\nfrom reference.algebra.options import x\n"
+                                     "def f():\n    import dolfinx.fem\n    from reference.model import build_model\n")
+    monkeypatch.setattr("tests.test_architecture.ROOT", str(tmp_path))
+    bad = _algebra_violations()
+    assert len(bad) == 2 and "dolfinx.fem" in bad[0] and "reference.model" in bad[1], bad
+
+
 def test_every_package_declares_its_public_names():
     missing = []
     for folder, _, files in os.walk(ROOT):

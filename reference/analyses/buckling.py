@@ -31,7 +31,7 @@ tension) is reported, not raised. After the solve, the count below the
 largest factor found must equal the factors found there (``sturm_check``):
 no mode was skipped.
 
-Interface supports (Cᵀu = 0, reference/constraints.py) restrict the
+Interface supports (Cᵀu = 0, reference/algebra/constrained.py) restrict the
 problem to ker Cᵀ: find φ ∈ ker Cᵀ with K_geo φ − μ K φ ⊥ ker Cᵀ. With the
 augmented A = K + γCCᵀ (equal to K on ker Cᵀ) and G = A⁻¹ − Z S⁻¹ Zᵀ
 (Z = A⁻¹C, S = CᵀZ; G f is exactly the constrained static solution,
@@ -70,14 +70,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from petsc4py import PETSc
-from slepc4py import SLEPc
 
-from core.errors import ConvergenceError, InputError, NumericalError
+from core.errors import InputError, NumericalError
 from reference import dolfinx_compat as dfx
-from reference.constraints import ConstrainedInverse, ConstrainedSystem
+from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
+from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened
 from reference.model import ReferenceModel
-from reference.petsc_options import slepc_reason
 from reference.results import AnalysisResult
 
 DEFAULTS = {"n": 4, "tol": 1e-10, "max_it": 500, "max_ratio": 1e3, "sturm_check": True, "reverse": False,
@@ -102,62 +101,37 @@ def _start_vector(V, system: ConstrainedSystem) -> PETSc.Vec:
     return u
 
 
-def _eigen(Kg: PETSc.Mat, system: ConstrainedSystem, V, nev: int, which, *, tol: float, max_it: int,
+def _eigen(Kg: PETSc.Mat, system: ConstrainedSystem, V, nev: int, which: str, *, tol: float, max_it: int,
            label: str, progress=None) -> tuple[list, int]:
-    """[(μ, φ)] of G K_geo φ = μ φ for ``which`` (a SLEPc EPS.Which), and the iteration count."""
-    comm = Kg.getComm()
-    eps = SLEPc.EPS().create(comm)
+    """[(μ, φ)] of G K_geo φ = μ φ for ``which`` (reference.algebra.eigen.WHICH), and the iteration count."""
+    # G K_geo is self-adjoint only in the K inner product on ker Cᵀ. Hermitian Lanczos estimates
+    # residuals in the B-norm, which do not bound the operator's own 2-norm residual that we check
+    # (measured on the Euler column: 1.6e-7 at tol 1e-10); non-Hermitian Krylov–Schur estimates
+    # exactly that residual (1e-13) at about the same cost. ST "shift" at 0 with the constrained
+    # inverse G as its solve: the operator is G K_geo.
+    problem = EigenProblem(Kg, system.A, problem_type="GNHEP", which=which, shift=0.0, transform="shift",
+                           inverse=ConstrainedInverse(system), initial_space=(_start_vector(V, system),))
+    solver = EigenSolver(problem, nev, prefix=PREFIX, eps_type="krylovschur", tol=tol, max_it=max_it,
+                         convergence="rel", progress=progress, label=f"buckling ({label})",
+                         what=f"buckling eigensolver ({label})", hint="raise [analysis] max_it or lower n")
     try:
-        eps.setOptionsPrefix(PREFIX)
-        eps.setOperators(Kg, system.A)
-        # G K_geo is self-adjoint only in the K inner product on ker Cᵀ. Hermitian Lanczos estimates
-        # residuals in the B-norm, which do not bound the operator's own 2-norm residual that we check
-        # (measured on the Euler column: 1.6e-7 at tol 1e-10); non-Hermitian Krylov–Schur estimates
-        # exactly that residual (1e-13) at about the same cost.
-        eps.setProblemType(SLEPc.EPS.ProblemType.GNHEP)
-        eps.setType(SLEPc.EPS.Type.KRYLOVSCHUR)
-        eps.setDimensions(nev=nev)
-        eps.setTolerances(tol, max_it)
-        eps.setWhichEigenpairs(which)
-        eps.setConvergenceTest(SLEPc.EPS.Conv.REL)
-        st = eps.getST()
-        st.setType(SLEPc.ST.Type.SHIFT)
-        st.setShift(0.0)
-        ksp = st.getKSP()
-        ksp.setType(PETSc.KSP.Type.PREONLY)
-        pc = ksp.getPC()
-        pc.setType(PETSc.PC.Type.PYTHON)
-        pc.setPythonContext(ConstrainedInverse(system))
-        eps.setInitialSpace([_start_vector(V, system)])
-        if progress is not None:
-            def monitor(eps_, its, nconv, eig, err):
-                progress(f"buckling ({label}): iteration {its}, {min(nconv, nev)}/{nev} pairs converged")
-            eps.setMonitor(monitor)
-        eps.setFromOptions()
-        eps.solve()
-        nconv, its = eps.getConverged(), eps.getIterationNumber()
-        if nconv < nev:
-            raise ConvergenceError(
-                f"buckling eigensolver ({label}) did not converge: {nconv} of {nev} pairs after {its} iterations "
-                f"(reason {slepc_reason(eps)}); raise [analysis] max_it or lower n")
+        solution = solver.solve(imaginary=True, vectors_like=system.A)
         pairs = []
-        for i in range(nconv):
-            x = system.A.createVecRight()
-            xi = system.A.createVecRight()
-            mu = eps.getEigenpair(i, x, xi)
+        for pair in solution.pairs:
+            mu, x, xi = pair.value, pair.vector, pair.imaginary
             # The operator is similar to a symmetric one: eigenvalues are real, vectors real up to round-off.
             if abs(mu.imag) > 1e-8 * abs(mu) or xi.norm() > 1e-6 * x.norm():
                 raise NumericalError(f"buckling eigenvalue {mu} ({label}) is not real: K_geo or K is not symmetric")
             pairs.append((mu.real, x))
-        return pairs, its
+        return pairs, solution.iterations
     finally:
-        eps.destroy()
+        solver.destroy()
 
 
 def spectral_radius(Kg: PETSc.Mat, system: ConstrainedSystem, V, *, tol: float = 1e-10, max_it: int = 500,
                     progress=None) -> float:
     """max |μ| of G K_geo φ = μ φ: 1 / (the smallest |λ| of either sign); 1/N."""
-    pairs, _ = _eigen(Kg, system, V, 1, SLEPc.EPS.Which.LARGEST_MAGNITUDE, tol=tol, max_it=max_it,
+    pairs, _ = _eigen(Kg, system, V, 1, "largest_magnitude", tol=tol, max_it=max_it,
                       label="spectral radius", progress=progress)
     return max(abs(mu) for mu, _ in pairs)
 
@@ -212,7 +186,7 @@ def solve_buckling(K: PETSc.Mat, Kg: PETSc.Mat, system: ConstrainedSystem, V, n:
     nev = min(n, in_range)
     if nev == 0:
         return BucklingModes([], [], np.zeros(0), 0, 0, limit, None)
-    which = SLEPc.EPS.Which.SMALLEST_REAL if sign > 0 else SLEPc.EPS.Which.LARGEST_REAL
+    which = "smallest_real" if sign > 0 else "largest_real"
     pairs, its = _eigen(Kg, system, V, nev, which, tol=tol, max_it=max_it,
                         label="positive factors" if sign > 0 else "reverse factors", progress=progress)
     pairs = sorted((p for p in pairs if sign * p[0] < 0), key=lambda p: sign * p[0])[:nev]

@@ -26,11 +26,11 @@ from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError
 from reference import dolfinx_compat as dfx
-from reference.constraints import ConstrainedSystem
+from reference.algebra.constrained import ConstrainedSystem
+from reference.algebra.newton import LINE_SEARCHES, NewtonFailure, NewtonSolver, format_history
 from reference.finite_motion import PatchFit, cross_nodal, rotate_nodal
 from reference.hyperelastic import SVKOperator
 from reference.model import ReferenceModel
-from reference.newton import LINE_SEARCHES, NewtonFailure, NewtonSolver, format_history
 from reference.results import AnalysisResult
 
 OPTIONS = {

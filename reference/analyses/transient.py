@@ -3,11 +3,11 @@
 Linear (f_int = K u, one factorisation of the effective matrix for the
 whole run) or geometrically nonlinear (St. Venant–Kirchhoff f_int from
 :mod:`reference.hyperelastic`, (modified) Newton every step). Newmark β-γ or
-generalised-α (:mod:`reference.time_integration`). Rayleigh damping
+generalised-α (:mod:`reference.algebra.time_schemes`). Rayleigh damping
 C = α M + β K (K: the linear stiffness, also in the nonlinear analysis).
 Supports: Dirichlet patches and exact interface constraints Cᵀu = 0 (the
 effective matrix is symmetric positive definite, so
-:class:`reference.constraints.ConstrainedSystem` enforces them every step);
+:class:`reference.algebra.constrained.ConstrainedSystem` enforces them every step);
 prescribed rigid motion of interface patches as time-dependent Dirichlet
 values (:mod:`reference.prescribed_motion`).
 
@@ -18,7 +18,7 @@ values g(t_{n+1}), each (Newton) correction solves
     J δ = −R(u),   Cᵀδ = 0,   δ = 0 on Dirichlet DOFs,
     J = c_M M + c_C C + c_K K_T(u)
 
-with R the generalised-α residual of time_integration's docstring, its
+with R the generalised-α residual of time_schemes' docstring, its
 Dirichlet rows removed (those DOFs are known) and its component in span(C)
 removed (the constraint reactions take it). Matrices M and K are assembled
 without boundary conditions, so R couples the free DOFs to the driven ones
@@ -38,12 +38,12 @@ from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError
 from reference import dolfinx_compat as dfx
-from reference.constraints import ConstrainedSystem
+from reference.algebra.constrained import ConstrainedSystem
+from reference.algebra.time_schemes import METHODS, Scheme
 from reference.elasticity import assemble_mass, assemble_stiffness
 from reference.model import ReferenceModel
 from reference.prescribed_motion import PrescribedPatch, check_linear
 from reference.results import AnalysisResult
-from reference.time_integration import METHODS, Scheme
 
 OPTIONS = {
     "dt": None,                   # s, required
@@ -308,7 +308,7 @@ class _System:
         Two sources: the strain round-off (10 × force_floor, independent of u), and the
         cancellation of terms of size ‖J‖‖u‖ (element forces, and inertia forces built from
         differences of displacements divided by βΔt²) down to the net residual:
-        4 ε ‖J‖∞ ‖u‖∞ as in reference.newton / nonlinear_static.
+        4 ε ‖J‖∞ ‖u‖∞ as in reference.algebra.newton / nonlinear_static.
         """
         return max(10.0 * self.force_floor, 4.0 * np.finfo(float).eps * a_inf * u.norm(PETSc.NormType.INFINITY))
 
@@ -499,7 +499,7 @@ class _Step:
         sys.remove_reactions(r)
 
     def residual_floor(self, u: PETSc.Vec) -> float:
-        """Round-off level of ‖R(u)‖ (N), below which Newton cannot go (reference.newton)."""
+        """Round-off level of ‖R(u)‖ (N), below which Newton cannot go (reference.algebra.newton)."""
         return self.sys.residual_floor(u, self.j_inf)
 
     def solve_linearised(self, u: PETSc.Vec, r: PETSc.Vec) -> PETSc.Vec:
@@ -568,7 +568,7 @@ def _static_initial(sys: _System, s: Settings, say) -> tuple[PETSc.Vec, int, int
             cs.destroy()
             Kb.destroy()
         return u, 1, 0
-    from reference.newton import NewtonFailure, NewtonSolver
+    from reference.algebra.newton import NewtonFailure, NewtonSolver
 
     class _Static:
         lam = 1.0
@@ -706,7 +706,7 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
 
     newton = None
     if s.nonlinear:
-        from reference.newton import NewtonFailure, NewtonSolver, format_history
+        from reference.algebra.newton import NewtonFailure, NewtonSolver, format_history
 
         newton = NewtonSolver(rtol=s.rtol, atol=s.atol, max_iterations=s.max_iterations)
     every = max(1, int(round(s.n_steps / 20)))

@@ -2,7 +2,7 @@
 
 Body: the steel bar of tests/reduction/bodies.py (0.6 x 0.04 x 0.06 m, Q2 hexahedra,
 6,405 DOFs). References are full solves of the same discrete problems by a separate
-code path (reference.linear_solver.DirectSolver / reference.constraints.ConstrainedSystem,
+code path (reference.algebra.direct.DirectSolver / reference.algebra.constrained.ConstrainedSystem,
 one right-hand side at a time).
 
 Tolerance for "reproduces" (:func:`_reproduce_bound`): an frm lies in span Φ, so the
@@ -27,9 +27,9 @@ from reduction.orthogonalise import orthogonalise
 from reduction.quality import completeness_errors, reduced_system
 from reduction.static_modes import inertia_relief_modes, static_modes
 from reduction.unit_loads import unit_loads
+from reference.algebra.constrained import ConstrainedSystem, determinate_support_dofs
+from reference.algebra.direct import DirectSolver
 from reference.components import LOAD_COMPONENTS
-from reference.constraints import ConstrainedSystem, determinate_support_dofs
-from reference.linear_solver import DirectSolver
 from tests.reduction.bodies import bar
 from tests.reduction.scales import LEBESGUE, integral_bound, node_max, omega_max_sq, rigid_gram_bound
 from tests.tolerances import BACKWARD, SAFETY, cond, eig_bound, gamma, solve_bound

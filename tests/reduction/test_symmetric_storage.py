@@ -17,7 +17,7 @@ from petsc4py import PETSc
 from core.errors import InputError
 from reduction.eigen import solve_eigen
 from reduction.eigenmodes import rigid_body_modes
-from reduction.symmetric_storage import symmetric_copy
+from reference.algebra.symmetric_storage import symmetric_copy
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
 from tests.reduction.scales import omega_max_sq, row_terms
@@ -68,7 +68,7 @@ def test_wrong_inputs_named(body):
 SNIPPET = """
 from mpi4py import MPI
 from petsc4py import PETSc
-from reduction.symmetric_storage import symmetric_copy
+from reference.algebra.symmetric_storage import symmetric_copy
 from tests.reduction.bodies import bar
 from tests.reduction.scales import row_terms
 from tests.tolerances import gamma

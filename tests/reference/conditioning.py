@@ -30,7 +30,7 @@ extreme eigenvalues (scipy eigsh, once):
     1 m × 10 × 10 mm, Q2 of 50 mm, ν = 0, clamped (elastica)   7.2e9       5.6e9
     0.5 m × 20 × 30 mm, Q1 of 10 mm, ν = 0.3, clamped          1.7e7       1.1e7
 
-Interface supports (exact Cᵀu = 0) factorise K + γCCᵀ (reference/constraints.py), whose γCCᵀ
+Interface supports (exact Cᵀu = 0) factorise K + γCCᵀ (reference/algebra/constrained.py), whose γCCᵀ
 raises λ_max by up to 3.5× (the pinned column of test_buckling.py: computed 1.9e8, estimate 5.6e7);
 that, and the estimate's factor-of-2 spread, is what tolerances.SAFETY = 10 covers where the
 estimate is used.

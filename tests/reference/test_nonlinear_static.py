@@ -539,10 +539,10 @@ def test_follower_tangent_is_consistent(tmp_path):
     from mpi4py import MPI
 
     from reference import dolfinx_compat as dfx
+    from reference.algebra.newton import NewtonSolver
     from reference.analyses.nonlinear_static import NonlinearStaticProblem
     from reference.case import load_case
     from reference.model import build_model
-    from reference.newton import NewtonSolver
 
     model = build_model(load_case(str(_rollup_case(tmp_path, 0.05))), MPI.COMM_WORLD)
     problem = NonlinearStaticProblem(model)
@@ -609,7 +609,7 @@ def _vec(values):
 
 @pytest.mark.parametrize("line_search", ["backtrack", "energy"])
 def test_newton_line_searches_rescue_a_diverging_newton(line_search):
-    from reference.newton import NewtonFailure, NewtonSolver
+    from reference.algebra.newton import NewtonFailure, NewtonSolver
 
     problem, start = _Arctan([0.0, 0.1, -0.2]), [3.0, -2.0, 2.5]
     with pytest.raises(NewtonFailure) as info:
@@ -630,7 +630,7 @@ def test_newton_line_searches_rescue_a_diverging_newton(line_search):
 
 def test_newton_rejects_bad_settings():
     from core.errors import InputError
-    from reference.newton import NewtonSolver
+    from reference.algebra.newton import NewtonSolver
 
     with pytest.raises(InputError, match="max_iterations = 0"):
         NewtonSolver(max_iterations=0)

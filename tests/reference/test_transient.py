@@ -31,11 +31,7 @@ import pytest
 from mpi4py import MPI
 
 from core.errors import InputError
-from reference.analyses import transient
-from reference.case import parse_case
-from reference.model import build_model
-from reference.prescribed_motion import rotation
-from reference.time_integration import (
+from reference.algebra.time_schemes import (
     Scheme,
     amplification_matrix,
     newmark_period_ratio,
@@ -43,6 +39,10 @@ from reference.time_integration import (
     spectral_radius,
     trapezoidal_pole,
 )
+from reference.analyses import transient
+from reference.case import parse_case
+from reference.model import build_model
+from reference.prescribed_motion import rotation
 from tests.conftest import ROOT, run_nomo, run_nomo_json
 from tests.reference.conditioning import CANTILEVER, bar_nodes, computed_extremes, computed_kappa
 from tests.tolerances import EPS, SAFETY, eig_bound, solve_bound, sum_bound
@@ -132,7 +132,7 @@ def crossing_phase_error(theta: float) -> float:
     return float(np.max(np.abs(lam * theta - s)))
 
 
-# ---------------------------------------------------------------- time_integration (pure numpy)
+# ---------------------------------------------------------------- time_schemes (pure numpy)
 @pytest.mark.roundoff
 def test_chung_hulbert_coefficients_and_spectral_radius():
     """ρ∞ = 1 is the trapezoidal rule; the spectral radius at ωΔt → ∞ is ρ∞; ~1 at ωΔt → 0."""

@@ -7,7 +7,9 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from core.errors import NumericalError
-from reference.petsc_options import OptionsScope
+from reference.algebra.options import OptionsScope
+
+__all__ = ["DEFAULT_OPTIONS", "DirectSolver"]
 
 DEFAULT_OPTIONS = {
     "ksp_type": "preonly",
@@ -57,6 +59,7 @@ class DirectSolver:
             )
 
     def solve(self, b: PETSc.Vec, x: PETSc.Vec | None = None) -> PETSc.Vec:
+        """x = A⁻¹b on the one factorisation (into ``x`` if given); NumericalError if the solve fails."""
         x = x or self.A.createVecRight()
         self.ksp.solve(b, x)
         reason = self.ksp.getConvergedReason()
@@ -65,4 +68,5 @@ class DirectSolver:
         return x
 
     def destroy(self):
+        """Free the KSP and its factorisation."""
         self.ksp.destroy()

@@ -31,6 +31,8 @@ from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError, NumericalError
 
+__all__ = ["LINE_SEARCHES", "NewtonFailure", "NewtonResult", "NewtonSolver", "format_history"]
+
 LINE_SEARCHES = ("none", "backtrack", "energy")
 
 
@@ -64,6 +66,7 @@ class NewtonResult:
 
     @property
     def residual(self) -> float:
+        """The final residual norm ‖R‖ (N)."""
         return self.residual_history[-1]
 
 

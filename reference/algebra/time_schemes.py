@@ -41,6 +41,9 @@ import numpy as np
 
 from core.errors import InputError
 
+__all__ = ["METHODS", "Scheme", "amplification_matrix", "lincomb", "newmark_period_ratio", "sdof_step",
+           "spectral_radius", "trapezoidal_pole"]
+
 METHODS = ("newmark", "generalized-alpha")
 
 
@@ -135,12 +138,14 @@ class Scheme:
         return lincomb([(1.0, u), (dt, v), (0.5 * dt * dt, a)], out)
 
     def describe(self) -> str:
+        """The scheme and its parameters in words, for logs and result summaries."""
         if self.method == "newmark":
             return f"Newmark (gamma = {self.gamma:g}, beta = {self.beta:g})"
         return (f"generalized-alpha (rho_inf = {self.rho_inf:g}: alpha_m = {self.alpha_m:.6g}, "
                 f"alpha_f = {self.alpha_f:.6g}, gamma = {self.gamma:.6g}, beta = {self.beta:.6g})")
 
     def as_dict(self) -> dict:
+        """The parameters as a plain dict (method, gamma, beta, alpha_m, alpha_f, rho_inf)."""
         return {"method": self.method, "gamma": self.gamma, "beta": self.beta, "alpha_m": self.alpha_m,
                 "alpha_f": self.alpha_f, "rho_inf": self.rho_inf}
 
@@ -180,18 +185,23 @@ def amplification_matrix(scheme: Scheme, omega_dt: float, zeta: float = 0.0) -> 
 
 
 def spectral_radius(scheme: Scheme, omega_dt: float, zeta: float = 0.0) -> float:
+    """Largest |eigenvalue| of :func:`amplification_matrix`: ≤ 1 for a stable step (dimensionless)."""
     return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(scheme, omega_dt, zeta)))))
 
 
 def trapezoidal_pole(s: complex, dt: float) -> complex:
-    """Discrete-time pole of the average-acceleration rule for the continuous pole s (1/s):
-    z = (1 + sΔt/2)/(1 − sΔt/2) = exp(s̃Δt), s̃ = (2/Δt) artanh(sΔt/2)."""
+    """Discrete-time pole s̃ of the average-acceleration rule for the continuous pole s (1/s).
+
+    z = (1 + sΔt/2)/(1 − sΔt/2) = exp(s̃Δt), s̃ = (2/Δt) artanh(sΔt/2).
+    """
     return complex(2.0 / dt * np.arctanh(complex(s) * dt / 2.0))
 
 
 def newmark_period_ratio(omega_dt: float, beta: float = 0.25) -> float:
-    """T̃/T of an undamped mode integrated with Newmark γ = ½ and ``beta``:
-    cos(ω̃Δt) = (1 − (½ − β)(ωΔt)²)/(1 + β(ωΔt)²); for β = ¼, T̃/T = ωΔt/(2 arctan(ωΔt/2))."""
+    """T̃/T of an undamped mode integrated with Newmark γ = ½ and ``beta``.
+
+    cos(ω̃Δt) = (1 − (½ − β)(ωΔt)²)/(1 + β(ωΔt)²); for β = ¼, T̃/T = ωΔt/(2 arctan(ωΔt/2)).
+    """
     x = float(omega_dt)
     c = (1.0 - (0.5 - beta) * x * x) / (1.0 + beta * x * x)
     if not -1.0 <= c <= 1.0:

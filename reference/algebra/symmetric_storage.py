@@ -20,6 +20,8 @@ from petsc4py import PETSc
 
 from core.errors import InputError
 
+__all__ = ["symmetric_copy"]
+
 
 def symmetric_copy(A: PETSc.Mat) -> PETSc.Mat:
     """A new SBAIJ matrix equal to the symmetric AIJ matrix ``A`` (same layout and block size).

@@ -1,80 +1,39 @@
-"""Supports on interfaces, and the constrained linear system they make.
+"""The constrained linear system K u = f, Cᵀu = 0, solved exactly on one SPD factorisation.
 
-Two kinds of support, chosen per support by the user:
-
-* ``dirichlet``: the displacement components (ux, uy, uz; default all) of
-  every node on the patch are fixed. A clamp that also makes the patch rigid.
-* ``interface`` (default): linear constraints on the patch's rigid-body fit
-  Bᵀu — chosen components of (ux, uy, uz, rx, ry, rz) at the interface's
-  reference point are zero ("x at point 1; x, y, z at point 7"). The patch
-  itself stays free to deform, as a bushing or a spherical joint holds it.
-
-Interface constraints Cᵀu = 0 (C: the chosen columns of B) are enforced
-exactly, with a symmetric positive definite factorisation: K_γ = K + γ C Cᵀ
-is positive definite whenever the supports hold the body statically
-determinate or more, and the multipliers λ of the k constraints come from
-the small Schur complement S = Cᵀ K_γ⁻¹ C:
+Interface supports (reference.supports, reference.interfaces) hold chosen
+components of a patch's rigid-body fit Bᵀu: linear constraints Cᵀu = 0 (C:
+the chosen columns of B). They are enforced exactly, with a symmetric
+positive definite factorisation: K_γ = K + γ C Cᵀ is positive definite
+whenever the supports hold the body statically determinate or more, and the
+multipliers λ of the k constraints come from the small Schur complement
+S = Cᵀ K_γ⁻¹ C:
 
     u = K_γ⁻¹ (f − C λ),   S λ = Cᵀ K_γ⁻¹ f   =>   Cᵀu = 0 to round-off.
 
-λ are the support reactions (forces N, moments N·m). Whether the supports
-leave a mechanism is decided before any assembly, from the reference points
-alone: the rigid motions (t, θ) give Bᵀu = (t + θ × p, θ) at an interface
-with reference point p, so the stacked constrained rows must have rank 6.
+λ are the support reactions (forces N, moments N·m). Also here: the
+constrained inverse as a PETSc PC 'python' context (the shift-and-invert
+operator of the constrained eigen solves), the 3-2-1 support DOFs on which
+six rigid-body modes are independent (inertia relief) and their unit
+vectors. PETSc and numpy only.
 """
 from __future__ import annotations
 
 import numpy as np
 from petsc4py import PETSc
 
-from core.errors import InputError, NumericalError
-from reference.components import COMPONENTS, skew
-from reference.linear_solver import DirectSolver
+from core.errors import NumericalError
+from reference.algebra.direct import DirectSolver
 
-
-def rigid_rows(point, components) -> np.ndarray:
-    """Rows of the map (t, θ) -> Bᵀu for the given components at reference point ``point``."""
-    G = np.zeros((6, 6))
-    G[:3, :3] = np.eye(3)
-    G[:3, 3:] = -skew(point)  # θ × p = −p × θ
-    G[3:, 3:] = np.eye(3)
-    return G[[COMPONENTS.index(c) if isinstance(c, str) else c for c in components]]
-
-
-def check_no_mechanism(supports, points: dict[str, np.ndarray], source: str = "case") -> None:
-    """Raise InputError naming the free rigid motion if the supports do not hold the body.
-
-    points: interface name -> reference point (m). A Dirichlet support fixing all three
-    displacements of a patch holds the body by itself.
-    """
-    rows = []
-    for s in supports:
-        if s.kind == "dirichlet":
-            if len(s.components) == 3:
-                return
-            # A component-wise Dirichlet patch holds at least those translations and the
-            # rotations they imply; treat it conservatively as its fit's translations.
-            rows.append(rigid_rows(points[s.interface], s.components))
-        else:
-            rows.append(rigid_rows(points[s.interface], s.components))
-    G = np.vstack(rows) if rows else np.zeros((0, 6))
-    s_vals = np.linalg.svd(G, compute_uv=False) if G.size else np.zeros(0)
-    scale = max(1.0, max((np.linalg.norm(p) for p in points.values()), default=1.0))
-    rank = int(np.sum(s_vals > 1e-9 * scale))
-    if rank < 6:
-        _, _, vt = np.linalg.svd(G if G.size else np.zeros((1, 6)))
-        free = vt[-1]
-        t, th = free[:3], free[3:]
-        what = (f"a rotation about axis {np.round(th / np.linalg.norm(th), 3).tolist()}"
-                if np.linalg.norm(th) > 1e-6 else f"a translation along {np.round(t / np.linalg.norm(t), 3).tolist()}")
-        raise InputError(
-            f"{source}: the supports leave a mechanism ({6 - rank} free rigid-body motion(s), e.g. {what}); "
-            "fix more components (e.g. add 'rz' at one interface) so the body is held statically determinate"
-        )
+__all__ = ["RELIEF_REACTION_TOL", "SUPPORT_COND_LIMIT", "ConstrainedInverse", "ConstrainedSystem", "columns_matrix",
+           "determinate_support_dofs", "unit_vectors"]
 
 
 class ConstrainedSystem:
-    """Solve K u = f subject to Cᵀu = 0 (interface supports), K already holding Dirichlet rows."""
+    """Solve K u = f subject to Cᵀu = 0 (interface supports), K already holding Dirichlet rows.
+
+    One SPD factorisation of A = K + γ C Cᵀ (a :class:`~reference.algebra.direct.DirectSolver` under
+    ``prefix``), Z = A⁻¹C and the k × k Schur complement S = CᵀZ; without constraints A is K.
+    """
 
     def __init__(self, K: PETSc.Mat, constraint_vecs: list[PETSc.Vec], prefix: str = "nomo_static_",
                  options: dict | None = None):
@@ -82,7 +41,7 @@ class ConstrainedSystem:
         k = len(self.C)
         self.K = K
         if k:
-            Cm = _columns_to_mat(self.C)
+            Cm = columns_matrix(self.C)
             CCt = Cm.matTransposeMult(Cm)
             # γ puts γ C Cᵀ on the scale of K's diagonal: exactness does not depend on it (Schur step).
             diag_k = K.getDiagonal().max()[1]
@@ -103,6 +62,7 @@ class ConstrainedSystem:
 
     @property
     def n_constraints(self) -> int:
+        """k, the number of constraint vectors c_i."""
         return len(self.C)
 
     def solve(self, f: PETSc.Vec) -> tuple[PETSc.Vec, np.ndarray]:
@@ -117,11 +77,15 @@ class ConstrainedSystem:
         return u, lam
 
     def destroy(self):
+        """Free the direct solver (its KSP and factorisation); A, C and Z are left to the garbage collector."""
         self.solver.destroy()
 
 
-def _columns_to_mat(vecs: list[PETSc.Vec]) -> PETSc.Mat:
-    """Sparse N×k matrix whose columns are the (patch-supported, mostly zero) vectors."""
+def columns_matrix(vecs: list[PETSc.Vec]) -> PETSc.Mat:
+    """Sparse N×k matrix whose columns are the (patch-supported, mostly zero) vectors.
+
+    Collective; the rows follow the layout of ``vecs[0]``. Only the nonzero entries are stored.
+    """
     v0 = vecs[0]
     n_local, n_global = v0.getLocalSize(), v0.getSize()
     k = len(vecs)
@@ -151,9 +115,9 @@ SUPPORT_COND_LIMIT = 1e8
 
 
 def determinate_support_dofs(vectors: list) -> list[int]:
-    """Six global DOFs on which the six rigid-body modes ``vectors`` (PETSc Vecs) are independent (a 3-2-1
-    support), the same on every rank.
+    """Six global DOFs on which the six rigid-body modes ``vectors`` are independent: a 3-2-1 support.
 
+    ``vectors``: the rigid-body modes as PETSc Vecs; the DOFs are the same on every rank.
     Pivoted QR of Rᵀ picks the DOFs; each rank proposes its six best, then all ranks pick from the gathered
     candidates in the same way. Holding them fixes the rigid motions and nothing else: a self-equilibrated
     load has zero reactions there, so six sparse unit-vector constraints replace the constraint vectors
@@ -207,6 +171,7 @@ class ConstrainedInverse:
         self.system = system
 
     def apply(self, pc, x, y):
+        """y = the constrained solution of A y = x, Cᵀy = 0 (PCApply of the Python PC)."""
         u, _ = self.system.solve(x)
         u.copy(y)
         u.destroy()

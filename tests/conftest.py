@@ -12,8 +12,18 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+# A process that imported mpi4py is an MPI singleton, and its environment (and that of every process it
+# starts, e.g. pytest-xdist's workers) carries the singleton's PMIX_* and OMPI_* job variables. A child
+# `mpirun` that inherits them takes itself for part of that job and exits 1 without a word. So children
+# get none of them; a user's own MCA settings (OMPI_MCA_* other than the job's ess/orte/pmix) stay.
+def _job_variable(name: str) -> bool:
+    if name.startswith(("PMIX_", "PRTE_MCA_ess", "OMPI_COMM_WORLD", "OMPI_UNIVERSE", "OMPI_APP_CTX", "OMPI_FIRST")):
+        return True
+    return name.startswith("OMPI_MCA_") and name[9:].startswith(("ess", "orte_", "pmix"))
+
+
 def _env():
-    env = dict(os.environ)
+    env = {k: v for k, v in os.environ.items() if not _job_variable(k)}
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
     # OpenMPI refuses root without these; OpenMPI 5 warns about tcp on one machine.
     env.setdefault("OMPI_ALLOW_RUN_AS_ROOT", "1")

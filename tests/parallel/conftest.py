@@ -6,12 +6,18 @@ that all ranks share comes from rank 0's ``tmp_path`` (each rank gets its own ``
 from __future__ import annotations
 
 import pytest
-from mpi4py import MPI
 
 
 @pytest.fixture
 def comm():
-    """The communicator of the whole run: 1 rank under plain pytest, 2 under `make test-mpi`."""
+    """The communicator of the whole run: 1 rank under plain pytest, 2 under `make test-mpi`.
+
+    mpi4py is imported here, not at module level: pytest loads this file in its main process when
+    tests/parallel is named on the command line, and a main process that initialised MPI hands its
+    singleton job variables to every xdist worker (see tests/conftest.py).
+    """
+    from mpi4py import MPI
+
     return MPI.COMM_WORLD
 
 

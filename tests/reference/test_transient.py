@@ -31,12 +31,7 @@ import pytest
 from mpi4py import MPI
 
 from core.errors import InputError
-from reference.analyses.transient.analysis import integrate, run
-from reference.analyses.transient.options import parse_options, rayleigh_from_ratio
-from reference.case import parse_case
-from reference.model import build_model
-from reference.prescribed_motion import rotation
-from reference.time_integration import (
+from reference.algebra.time_schemes import (
     Scheme,
     amplification_matrix,
     newmark_period_ratio,
@@ -44,6 +39,11 @@ from reference.time_integration import (
     spectral_radius,
     trapezoidal_pole,
 )
+from reference.analyses.transient.analysis import integrate, run
+from reference.analyses.transient.options import parse_options, rayleigh_from_ratio
+from reference.case import parse_case
+from reference.model import build_model
+from reference.prescribed_motion import rotation
 from tests.conftest import ROOT, run_nomo, run_nomo_json
 from tests.reference.conditioning import CANTILEVER, bar_nodes, computed_extremes, computed_kappa
 from tests.tolerances import EPS, SAFETY, eig_bound, solve_bound, sum_bound
@@ -133,7 +133,7 @@ def crossing_phase_error(theta: float) -> float:
     return float(np.max(np.abs(lam * theta - s)))
 
 
-# ---------------------------------------------------------------- time_integration (pure numpy)
+# ---------------------------------------------------------------- time_schemes (pure numpy)
 @pytest.mark.roundoff
 def test_chung_hulbert_coefficients_and_spectral_radius():
     """ρ∞ = 1 is the trapezoidal rule; the spectral radius at ωΔt → ∞ is ρ∞; ~1 at ωΔt → 0."""

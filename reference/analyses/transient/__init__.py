@@ -3,11 +3,11 @@
 Linear (f_int = K u, one factorisation of the effective matrix for the
 whole run) or geometrically nonlinear (St. Venant–Kirchhoff f_int from
 :mod:`reference.hyperelastic`, (modified) Newton every step). Newmark β-γ or
-generalised-α (:mod:`reference.time_integration`). Rayleigh damping
+generalised-α (:mod:`reference.algebra.time_schemes`). Rayleigh damping
 C = α M + β K (K: the linear stiffness, also in the nonlinear analysis).
 Supports: Dirichlet patches and exact interface constraints Cᵀu = 0 (the
 effective matrix is symmetric positive definite, so
-:class:`reference.constraints.ConstrainedSystem` enforces them every step);
+:class:`reference.algebra.constrained.ConstrainedSystem` enforces them every step);
 prescribed rigid motion of interface patches as time-dependent Dirichlet
 values (:mod:`reference.prescribed_motion`).
 
@@ -18,7 +18,7 @@ values g(t_{n+1}), each (Newton) correction solves
     J δ = −R(u),   Cᵀδ = 0,   δ = 0 on Dirichlet DOFs,
     J = c_M M + c_C C + c_K K_T(u)
 
-with R the generalised-α residual of time_integration's docstring, its
+with R the generalised-α residual of time_schemes' docstring, its
 Dirichlet rows removed (those DOFs are known) and its component in span(C)
 removed (the constraint reactions take it). Matrices M and K are assembled
 without boundary conditions, so R couples the free DOFs to the driven ones

@@ -4,9 +4,9 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError
+from reference.algebra.constrained import ConstrainedSystem
 from reference.analyses.transient.options import Settings
 from reference.analyses.transient.system import TransientSystem
-from reference.constraints import ConstrainedSystem
 
 
 def initial_state(sys: TransientSystem, s: Settings, u0: PETSc.Vec | None, v0: PETSc.Vec | None, say):
@@ -77,7 +77,7 @@ def static_initial(sys: TransientSystem, s: Settings, say) -> tuple[PETSc.Vec, i
             cs.destroy()
             Kb.destroy()
         return u, 1, 0
-    from reference.newton import NewtonFailure, NewtonSolver
+    from reference.algebra.newton import NewtonFailure, NewtonSolver
 
     class _Static:
         lam = 1.0

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.errors import InputError
-from reference.time_integration import METHODS, Scheme
+from reference.algebra.time_schemes import METHODS, Scheme
 
 OPTIONS = {
     "dt": None,                   # s, required

@@ -9,11 +9,11 @@ from __future__ import annotations
 from petsc4py import PETSc
 
 from core.errors import ConvergenceError
+from reference.algebra.constrained import ConstrainedSystem
+from reference.algebra.newton import NewtonFailure, NewtonSolver, format_history
 from reference.analyses.transient.initial import initial_state
 from reference.analyses.transient.options import Settings
 from reference.analyses.transient.system import TransientSystem
-from reference.constraints import ConstrainedSystem
-from reference.newton import NewtonFailure, NewtonSolver, format_history
 
 
 class StepProblem:
@@ -103,7 +103,7 @@ class StepProblem:
         sys.remove_reactions(r)
 
     def residual_floor(self, u: PETSc.Vec) -> float:
-        """Round-off level of ‖R(u)‖ (N), below which Newton cannot go (reference.newton)."""
+        """Round-off level of ‖R(u)‖ (N), below which Newton cannot go (reference.algebra.newton)."""
         return self.sys.residual_floor(u, self.j_inf)
 
     def solve_linearised(self, u: PETSc.Vec, r: PETSc.Vec) -> PETSc.Vec:

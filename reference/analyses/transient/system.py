@@ -94,7 +94,7 @@ class TransientSystem:
         Two sources: the strain round-off (10 × force_floor, independent of u), and the
         cancellation of terms of size ‖J‖‖u‖ (element forces, and inertia forces built from
         differences of displacements divided by βΔt²) down to the net residual:
-        4 ε ‖J‖∞ ‖u‖∞ as in reference.newton / nonlinear_static.
+        4 ε ‖J‖∞ ‖u‖∞ as in reference.algebra.newton / nonlinear_static.
         """
         return max(10.0 * self.force_floor, 4.0 * np.finfo(float).eps * a_inf * u.norm(PETSc.NormType.INFINITY))
 

@@ -177,6 +177,7 @@ class SphericalJoint(Joint):
     components = _AXES
 
     def __new__(cls, name=None, marker1=None, marker2=None, components=_AXES, axis=None):
+        """A SphericalJoint for all three axes, else the PointJoint class that holds only ``components``."""
         if cls is SphericalJoint or cls is PointJoint:
             comps = _components(name, components)
             cls = SphericalJoint if (comps == _AXES and cls is SphericalJoint) else PointJoint.for_components(comps)

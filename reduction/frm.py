@@ -95,7 +95,7 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
     try:
         U, _ = constrained_block_solve(system, vecs, method)
         nfact = system.solver.n_factorisations
-        negative = _negative_pivots(system)
+        negative = system.solver.negative_pivots()
     finally:
         system.destroy()
         A.destroy()
@@ -104,10 +104,3 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
                     "block_method": method, "negative_pivots": negative}}
     return ModeSet(U, ("frm",) * len(U), np.full(len(U), np.nan), tuple(f"frm {n} at {f0:.4g} Hz" for n in names),
                    "none", prov)
-
-
-def _negative_pivots(system: ConstrainedSystem):
-    try:
-        return int(system.solver.ksp.getPC().getFactorMatrix().getMumpsInfog(12))
-    except (PETSc.Error, AttributeError):
-        return None

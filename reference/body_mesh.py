@@ -35,9 +35,11 @@ class BodyMesh:
 
     @property
     def comm(self):
+        """The MPI communicator the mesh is distributed over."""
         return self.mesh.comm
 
     def surface_tag(self, name: str) -> int:
+        """The facet tag of the named physical surface; MeshError naming the surfaces there are otherwise."""
         try:
             return self.surfaces[name]
         except KeyError:

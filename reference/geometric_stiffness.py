@@ -33,7 +33,6 @@ Units: σ₀ in Pa, K_geo in N/m (as K).
 from __future__ import annotations
 
 import dolfinx
-import numpy as np
 import ufl
 from petsc4py import PETSc
 
@@ -99,22 +98,3 @@ def stiffened(K: PETSc.Mat, Kg: PETSc.Mat, scale: float = 1.0) -> PETSc.Mat:
     A.axpy(float(scale), Kg, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     return A
-
-
-def negative_eigenvalues(system) -> int | None:
-    """Negative eigenvalues of a ConstrainedSystem's matrix on the supported subspace ker Cᵀ.
-
-    For the augmented A = K_s + γCCᵀ and S = CᵀA⁻¹C, Sylvester's law of
-    inertia on the KKT matrix gives n₋(K_s on ker Cᵀ) = n₋(A) − n₋(S); n₋(A)
-    is MUMPS' negative-pivot count INFOG(12) of its symmetric LDLᵀ
-    factorisation (PETSc's "cholesky" of a matrix not flagged SPD). Applied to
-    K_s = K + Λ K_geo it counts the buckling factors in (0, Λ) (a Sturm
-    sequence check). None when the factorisation does not report it
-    (another solver package).
-    """
-    try:
-        n_a = int(system.solver.ksp.getPC().getFactorMatrix().getMumpsInfog(12))
-    except Exception:  # noqa: BLE001 - not MUMPS: no inertia available, the caller reports None
-        return None
-    n_s = int(np.sum(np.linalg.eigvalsh(system.S) < 0.0)) if system.n_constraints else 0
-    return n_a - n_s

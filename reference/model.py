@@ -36,6 +36,7 @@ def load_body_mesh(case: Case, comm) -> BodyMesh:
 
 @dataclass
 class ReferenceModel:
+    """One body of a case set up for the nodal analyses: mesh, FE space, interfaces, supports, K and M (assembled once, on first use)."""
     case: Case
     body: BodyMesh
     eb: ElasticBody
@@ -50,25 +51,30 @@ class ReferenceModel:
 
     @property
     def comm(self):
+        """The MPI communicator of the body's mesh."""
         return self.body.comm
 
     @property
     def n_dofs(self) -> int:
+        """Number of displacement DOFs (global)."""
         return self.eb.n_dofs
 
     @property
     def K(self) -> PETSc.Mat:
+        """The stiffness matrix with the Dirichlet supports (assembled on first use), N/m."""
         if self._K is None:
             self._K = assemble_stiffness(self.eb, self.dirichlet)
         return self._K
 
     @property
     def M(self) -> PETSc.Mat:
+        """The consistent mass matrix with the Dirichlet supports (assembled on first use), kg."""
         if self._M is None:
             self._M = assemble_mass(self.eb, self.dirichlet)
         return self._M
 
     def constrained_system(self, K: PETSc.Mat | None = None, prefix: str = "nomo_static_") -> ConstrainedSystem:
+        """A factorised ConstrainedSystem of ``K`` (default: the model's K) with the interface supports Cᵀu = 0."""
         return ConstrainedSystem(self.K if K is None else K, self.constraint_vecs, prefix=prefix)
 
     def load_vector(self, t: float | None = None, scale: float = 1.0) -> PETSc.Vec:
@@ -86,10 +92,12 @@ class ReferenceModel:
         return vec
 
     def zero_dirichlet(self, vec: PETSc.Vec) -> None:
+        """Set the Dirichlet-supported entries of ``vec`` to zero (in place)."""
         if self.dirichlet:
             dfx.set_bc(vec, self.dirichlet)
 
     def interface_motions(self, u: PETSc.Vec) -> dict[str, dict[str, list[float]]]:
+        """{interface: {"u": translation (m), "rot": rotation (rad)}} of the rigid fit Bᵀu of each interface."""
         out = {}
         for name, iface in self.interfaces.items():
             m = iface.motion(u)

@@ -60,6 +60,7 @@ class TimeFunction:
         return tf
 
     def __call__(self, t: float) -> float:
+        """The function's value at time ``t`` (s)."""
         return float(eval(_compiled(self.text), {"__builtins__": {}}, {"t": float(t), **_FUNCS, **_CONSTS}))
 
 

@@ -76,9 +76,29 @@ class ConstrainedSystem:
             u.axpy(-lj, zj)
         return u, lam
 
+    def negative_eigenvalues(self) -> int | None:
+        """Negative eigenvalues of K on the supported subspace ker Cᵀ (None without MUMPS' inertia).
+
+        For the augmented A = K + γCCᵀ and S = CᵀA⁻¹C, Sylvester's law of inertia on the KKT matrix
+        gives n₋(K on ker Cᵀ) = n₋(A) − n₋(S); n₋(A) is the factorisation's negative-pivot count
+        (:meth:`DirectSolver.negative_pivots`). Applied to K + Λ K_geo it counts the buckling factors
+        in (0, Λ) (a Sturm sequence check).
+        """
+        n_a = self.solver.negative_pivots()
+        if n_a is None:
+            return None
+        n_s = int(np.sum(np.linalg.eigvalsh(self.S) < 0.0)) if self.n_constraints else 0
+        return n_a - n_s
+
     def destroy(self):
-        """Free the direct solver (its KSP and factorisation); A, C and Z are left to the garbage collector."""
+        """Free the direct solver, the augmented copy A (when there are constraints; else A is the caller's K)
+        and the vectors Z; C is the caller's."""
         self.solver.destroy()
+        if self.A is not self.K:
+            self.A.destroy()
+        for z in self.Z:
+            z.destroy()
+        self.Z = []
 
 
 def columns_matrix(vecs: list[PETSc.Vec]) -> PETSc.Mat:

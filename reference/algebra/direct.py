@@ -58,6 +58,15 @@ class DirectSolver:
                 "mechanism (the body can move rigidly)"
             )
 
+    def negative_pivots(self) -> int | None:
+        """Negative pivots of the factorisation (MUMPS INFOG(12)): the negative eigenvalues of A, by
+        Sylvester's law of inertia on its LDLᵀ factorisation (PETSc's "cholesky" of a matrix not flagged
+        SPD). None when the solver package does not report it (not MUMPS)."""
+        try:
+            return int(self.ksp.getPC().getFactorMatrix().getMumpsInfog(12))
+        except (PETSc.Error, AttributeError):
+            return None
+
     def solve(self, b: PETSc.Vec, x: PETSc.Vec | None = None) -> PETSc.Vec:
         """x = A⁻¹b on the one factorisation (into ``x`` if given); NumericalError if the solve fails."""
         x = x or self.A.createVecRight()

@@ -25,7 +25,7 @@ then stalls in the cluster at 0. So the spectral radius r = max |μ|
 (1/the smallest |λ| of either sign; one cheap exterior solve) comes first,
 and the number of factors in (0, max_ratio/r) is counted exactly as the
 number of negative eigenvalues of K + (max_ratio/r) K_geo (the inertia of
-its LDLᵀ factorisation; :func:`reference.geometric_stiffness.negative_eigenvalues`).
+its LDLᵀ factorisation; :meth:`reference.algebra.constrained.ConstrainedSystem.negative_eigenvalues`).
 min(n, that count) factors are computed — fewer than n (none for pure
 tension) is reported, not raised. After the solve, the count below the
 largest factor found must equal the factors found there (``sturm_check``):
@@ -75,7 +75,7 @@ from core.errors import InputError, NumericalError
 from reference import dolfinx_compat as dfx
 from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
 from reference.algebra.eigen import EigenProblem, EigenSolver
-from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened
+from reference.geometric_stiffness import GeometricStiffness, stiffened
 from reference.model import ReferenceModel
 from reference.results import AnalysisResult
 
@@ -141,7 +141,7 @@ def count_below(K: PETSc.Mat, Kg: PETSc.Mat, constraint_vecs, factor: float) -> 
     Ks = stiffened(K, Kg, factor)
     system = ConstrainedSystem(Ks, constraint_vecs, prefix=PREFIX + "sturm_")
     try:
-        count = negative_eigenvalues(system)
+        count = system.negative_eigenvalues()
     finally:
         system.destroy()
         Ks.destroy()

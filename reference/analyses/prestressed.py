@@ -9,7 +9,7 @@ softens. Supports: Dirichlet patches and exact Bᵀu constraints, as model A.
 A stiffened matrix that is not positive definite on the supported subspace
 means the prestress exceeds the first buckling load; model B has no meaning
 there, so this raises NumericalError with the count of negative eigenvalues
-(from the factorisation's inertia, :func:`reference.geometric_stiffness.negative_eigenvalues`).
+(from the factorisation's inertia, :meth:`reference.algebra.constrained.ConstrainedSystem.negative_eigenvalues`).
 
 Summary keys: ``linear_interfaces`` (model A motions, same layout as
 ``interfaces``), ``prestress_scale``, ``work`` and ``linear_work`` (fᵀu, fᵀu₀, J),
@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from core.errors import InputError, NumericalError
-from reference.geometric_stiffness import GeometricStiffness, negative_eigenvalues, stiffened
+from reference.geometric_stiffness import GeometricStiffness, stiffened
 from reference.model import ReferenceModel
 from reference.results import AnalysisResult
 
@@ -64,7 +64,7 @@ def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     Ks = stiffened(model.K, Kg)
     system = model.constrained_system(Ks, prefix="nomo_prestressed_")
     try:
-        n_neg = negative_eigenvalues(system)
+        n_neg = system.negative_eigenvalues()
         if n_neg:
             raise NumericalError(
                 f"{model.case.source}: K + K_geo(σ₀) has {n_neg} negative eigenvalue(s) on the supported "

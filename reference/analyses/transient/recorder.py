@@ -34,6 +34,7 @@ class InterfaceMotions:
             self.previous = {name: np.zeros(3) for name in self.fits}
 
     def __call__(self, u: PETSc.Vec) -> dict[str, np.ndarray]:
+        """The motion (Bᵀu: translation, rotation) of every interface for displacement ``u`` (finite fits where set)."""
         if self.fits is None:
             return {name: iface.motion(u) for name, iface in self.model.interfaces.items()}
         out = {}

@@ -212,3 +212,24 @@ class PatchFit:
                     w.axpy(float(Q[k, i, j]), self.moment_vecs[i][j])
             rows.append(w)
         return rows
+
+
+class InterfaceFits:
+    """Finite rigid fits of several interfaces, tracking each rotation vector's branch from state to state.
+
+    Call it with the displacement of each successive state (load or time steps): it returns
+    {name: (ux, uy, uz, rx, ry, rz)}, each rotation vector continuous with the previous call's.
+    """
+
+    def __init__(self, eb: ElasticBody, interfaces: dict[str, Interface]):
+        self.fits = {name: PatchFit(eb, iface) for name, iface in interfaces.items()}
+        self.previous = {name: np.zeros(3) for name in self.fits}
+
+    def __call__(self, u: PETSc.Vec) -> dict[str, np.ndarray]:
+        """The motion of every interface for displacement ``u`` (translation m, rotation vector rad)."""
+        out = {}
+        for name, fit_obj in self.fits.items():
+            fit = fit_obj.fit(u, self.previous[name])
+            self.previous[name] = fit.rotvec
+            out[name] = fit.motion6
+        return out

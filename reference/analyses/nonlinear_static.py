@@ -28,7 +28,7 @@ from core.errors import ConvergenceError, InputError
 from reference import dolfinx_compat as dfx
 from reference.algebra.constrained import ConstrainedSystem
 from reference.algebra.newton import LINE_SEARCHES, NewtonFailure, NewtonSolver, format_history
-from reference.finite_motion import PatchFit, cross_nodal, rotate_nodal
+from reference.finite_motion import InterfaceFits, PatchFit, cross_nodal, rotate_nodal
 from reference.hyperelastic import SVKOperator
 from reference.model import ReferenceModel
 from reference.results import AnalysisResult
@@ -204,22 +204,6 @@ class NonlinearStaticProblem:
             K.destroy()
 
 
-class _Motions:
-    """Finite fits of every interface, tracking each rotation vector's branch from step to step."""
-
-    def __init__(self, model: ReferenceModel):
-        self.fits = {name: PatchFit(model.eb, iface) for name, iface in model.interfaces.items()}
-        self.previous = {name: np.zeros(3) for name in self.fits}
-
-    def __call__(self, u: PETSc.Vec) -> dict[str, np.ndarray]:
-        out = {}
-        for name, fit_obj in self.fits.items():
-            fit = fit_obj.fit(u, self.previous[name])
-            self.previous[name] = fit.rotvec
-            out[name] = fit.motion6
-        return out
-
-
 def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     """Geometrically nonlinear static solution of ``model``'s case: load steps to λ = load_factor.
 
@@ -235,7 +219,7 @@ def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     say(f"nonlinear static (St. Venant-Kirchhoff): {model.n_dofs} DOFs, {n_steps} load steps to λ = {lam_end:g}, "
         f"{len(problem.followers)} follower patch(es), {len(problem.C)} interface constraints")
 
-    motions = _Motions(model)
+    motions = InterfaceFits(model.eb, model.interfaces)
     u = dfx.new_petsc_vec(model.eb.V)
     lam = 0.0
     u_prev, lam_prev = None, 0.0      # the converged state before u, for the secant predictor

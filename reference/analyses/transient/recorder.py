@@ -28,21 +28,15 @@ class InterfaceMotions:
         self.model = model
         self.fits = None
         if nonlinear:
-            from reference.finite_motion import PatchFit
+            from reference.finite_motion import InterfaceFits
 
-            self.fits = {name: PatchFit(model.eb, iface) for name, iface in model.interfaces.items()}
-            self.previous = {name: np.zeros(3) for name in self.fits}
+            self.fits = InterfaceFits(model.eb, model.interfaces)
 
     def __call__(self, u: PETSc.Vec) -> dict[str, np.ndarray]:
         """The motion (Bᵀu: translation, rotation) of every interface for displacement ``u`` (finite fits where set)."""
         if self.fits is None:
             return {name: iface.motion(u) for name, iface in self.model.interfaces.items()}
-        out = {}
-        for name, fit_obj in self.fits.items():
-            fit = fit_obj.fit(u, self.previous[name])
-            self.previous[name] = fit.rotvec
-            out[name] = fit.motion6
-        return out
+        return self.fits(u)
 
 
 class Recorder:

@@ -42,8 +42,28 @@ RECIPES = ("F",)
 DAMPING_TYPES = ("none", "rayleigh", "modal")
 TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "frame", "modes", "options")
 MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution",
-              "modal_derivatives")
+              "modal_derivatives", "select")
+SELECT_KEYS = ("by", "count", "threshold", "cases", "points")
+SELECT_BY = ("participation",)
 OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping", "second_order")
+
+
+@dataclass(frozen=True)
+class SelectionSpec:
+    """Model E: the eigenmodes kept by their participation factors for load cases (reduction.selection).
+
+    count:     keep the ``count`` elastic eigenmodes with the largest factors (the paper's "15 em-pf"), or
+    threshold: keep those whose factor is at least this share (0.01: 1 %); exactly one of the two is set
+    cases:     case files (absolute paths) whose supports and loads give the load states: each state is
+               the static deformation of the body, so supported, under the case's loads as written (a
+               transient case's time functions are not applied: its load amplitudes)
+    points:    interfaces whose motions (translations and rotations, each in its own unit) count
+    """
+
+    count: int | None
+    threshold: float | None
+    cases: tuple[str, ...]
+    points: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -61,6 +81,8 @@ class RecipeSpec:
                   (reduction.deselection; 0.03 ≈ ω̄ > 6 ω_a)
     modal_derivatives: explicit recipe: add the static modal derivatives θ_ij (i <= j) of the first
                   N eigenmodes to the set (model C, reduction.modal_derivatives; 0: none)
+    select:       explicit recipe: keep only the eigenmodes that the participation factors select
+                  (model E, :class:`SelectionSpec`), before any frm join them; None: keep all
     """
 
     recipe: str | None = None
@@ -71,6 +93,7 @@ class RecipeSpec:
     omega_a_hz: float | None = None
     min_contribution: float | None = None
     modal_derivatives: int = 0
+    select: SelectionSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -155,7 +178,7 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
         raise InputError(f"{src}: [frame] interface = {frame_iface!r} is only used with type = \"clamped\"; "
                          "remove it or set type = \"clamped\"")
 
-    recipe = _parse_recipe(src, raw.get("modes"), carries, frame_iface)
+    recipe = _parse_recipe(src, raw.get("modes"), carries, frame_iface, case.interfaces)
 
     opts = raw.get("options", {})
     _known(src, opts, OPTIONS_KEYS, "[options]")
@@ -169,7 +192,7 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
                     second_order=second_order)
 
 
-def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
+def _parse_recipe(src, t, carries, frame_iface, interfaces) -> RecipeSpec:
     if t is None:
         raise InputError(f"{src}: missing [modes] table: give eigen = N (and frm = \"all-interfaces\"), "
                          "or recipe = \"F\" with omega_a_hz = ...")
@@ -206,6 +229,9 @@ def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
     omax = t.get("omega_max_hz")
     omax = None if omax is None else _number(src, "modes.omega_max_hz", omax, positive=True)
     if recipe == "F":
+        if "select" in t:
+            raise InputError(f"{src}: modes.select with recipe = \"F\": the recipe selects its own modes (by "
+                             "frequency and contribution); drop recipe and give eigen = N, select = {...}")
         if "modal_derivatives" in t:
             raise InputError(f"{src}: modes.modal_derivatives with recipe = \"F\": the recipe selects its own modes; "
                              "drop recipe and give eigen = N, modal_derivatives = k (k <= N)")
@@ -240,7 +266,80 @@ def _parse_recipe(src, t, carries, frame_iface) -> RecipeSpec:
     if isinstance(md, bool) or not isinstance(md, int) or not 0 <= md <= eigen:
         raise InputError(f"{src}: modes.modal_derivatives = {md!r}: must be a whole number from 0 to modes.eigen = "
                          f"{eigen} (the derivatives θ_ij of the first N eigenmodes; N(N+1)/2 shapes)")
-    return RecipeSpec(None, eigen, frm, omega0, omax, None, modal_derivatives=md)
+    select = None
+    if "select" in t:
+        if md:
+            raise InputError(f"{src}: modes.select with modal_derivatives: the derivatives are of the first N "
+                             "eigenmodes, which a selection may drop; give one or the other")
+        select = _parse_select(src, t["select"], eigen, carries, interfaces)
+    return RecipeSpec(None, eigen, frm, omega0, omax, None, modal_derivatives=md, select=select)
+
+
+def _parse_select(src, t, eigen, carries, interfaces) -> SelectionSpec:
+    """modes.select = {by = "participation", count = N | threshold = x, cases = [...], points = [...]}."""
+    from reference.case import load_case
+
+    where = "modes.select"
+    if not isinstance(t, dict):
+        raise InputError(f"{src}: {where} = {t!r}: give a table, e.g. select = {{by = \"participation\", count = 15, "
+                         "cases = [\"lc2.toml\"], points = [\"p20\"]}}")
+    _known(src, t, SELECT_KEYS, where)
+    by = t.get("by", "participation")
+    if by not in SELECT_BY:
+        raise InputError(f"{src}: {where}.by = {by!r}: the known selection is \"participation\" (model E)")
+    if eigen < 1:
+        raise InputError(f"{src}: {where} selects among the eigenmodes, but modes.eigen = {eigen}: give the number "
+                         "of candidate eigenmodes (e.g. eigen = 30)")
+    if ("count" in t) == ("threshold" in t):
+        raise InputError(f"{src}: {where}: give either count = N (the N largest factors) or threshold = x (factors "
+                         "of at least x, e.g. 0.01), not both or neither")
+    count = threshold = None
+    if "count" in t:
+        count = t["count"]
+        if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= eigen:
+            raise InputError(f"{src}: {where}.count = {count!r}: must be a whole number from 1 to modes.eigen = "
+                             f"{eigen} (the candidates)")
+    else:
+        threshold = _number(src, f"{where}.threshold", t["threshold"], positive=True)
+        if not threshold < 1:
+            raise InputError(f"{src}: {where}.threshold = {threshold!r}: a factor is a share, below 1 (e.g. 0.01)")
+    cases = t.get("cases")
+    if not isinstance(cases, list) or not cases or not all(isinstance(c, str) for c in cases):
+        raise InputError(f"{src}: {where}.cases = {cases!r}: give a list of case files (relative to this file) "
+                         "whose supports and loads are the load states, e.g. cases = [\"../reference/lc2.toml\"]")
+    base = os.path.dirname(os.path.abspath(src))
+    paths = []
+    for c in cases:
+        path = os.path.normpath(os.path.join(base, c))
+        try:
+            case = load_case(path)
+        except InputError as exc:
+            raise InputError(f"{src}: {where}.cases names '{c}': {exc}") from None
+        if not case.supports:
+            raise InputError(f"{src}: {where}.cases names '{c}', which has no [[supports]]: a load state is the "
+                             "static deformation of the supported body; give a case with supports")
+        if not case.loads:
+            raise InputError(f"{src}: {where}.cases names '{c}', which has no [[loads]]: it gives no load state")
+        for name in sorted({s.interface for s in case.supports} | {ld.interface for ld in case.loads}):
+            mine, theirs = interfaces.get(name), case.interfaces[name]
+            if mine is None or (mine.surface, mine.point) != (theirs.surface, theirs.point):
+                have = "is not defined here" if mine is None else (f"is surface '{mine.surface}', point "
+                                                                   f"{mine.point} here")
+                raise InputError(f"{src}: {where}.cases: '{c}' supports or loads interface '{name}' (surface "
+                                 f"'{theirs.surface}', point {theirs.point}), which {have}; the case's supports and "
+                                 "loads are applied to this body's interfaces by name: define it alike")
+        paths.append(path)
+    points = t.get("points")
+    if not isinstance(points, list) or not points or not all(isinstance(p, str) for p in points):
+        raise InputError(f"{src}: {where}.points = {points!r}: give the interfaces whose motion counts, e.g. "
+                         f"points = [\"{next(iter(carries))}\"]")
+    for p in points:
+        if p not in carries:
+            raise InputError(f"{src}: {where}.points names '{p}', which is not an interface here "
+                             f"(interfaces: {', '.join(carries)})")
+    if len(set(points)) != len(points):
+        raise InputError(f"{src}: {where}.points = {points}: an interface is named twice")
+    return SelectionSpec(count, threshold, tuple(paths), tuple(points))
 
 
 def _parse_damping(src, d) -> DampingSpec:

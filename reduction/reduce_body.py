@@ -140,13 +140,18 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     else:
         modes = rigid_body_modes(M, coords, K=K) if not clamped else None
     timings["eigen"] = time.perf_counter() - t
+    selected: list[Dropped] = []
+    if r.select is not None:
+        t = time.perf_counter()
+        modes, selected = _select_by_participation(bf, model, M, modes, say)
+        timings["selection"] = time.perf_counter() - t
     md = None
     if r.modal_derivatives:
         t = time.perf_counter()
         md = _modal_derivative_modes(model, K, M, modes.of_kind("eigen").subset(range(r.modal_derivatives)),
                                      coords, constraints, clamped, say)
         timings["modal_derivatives"] = time.perf_counter() - t
-    dropped: list[Dropped] = []
+    dropped: list[Dropped] = list(selected)
     t = time.perf_counter()
     if r.frm:
         first = None
@@ -180,6 +185,11 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
         raise InputError(f"{bf.source}: no modes left after deselection (dropped: "
                          f"{'; '.join(d.generator + ': ' + d.reason for d in dropped)}); raise omega_max_hz")
     steps = [f"eigenmodes: {sum(k == 'eigen' for k in modes.kinds)} ({bf.frame} frame)"]
+    if r.select is not None:
+        s = r.select
+        rule = f"the {s.count} largest" if s.count is not None else f"factors >= {s.threshold:g}"
+        steps.append(f"participation selection (model E): {rule} of {r.eigen} eigenmodes for "
+                     f"{len(s.cases)} load case(s) at {', '.join(s.points)}; {len(selected)} dropped")
     if r.frm:
         steps.append(f"frm: {len(loads)} unit loads at omega0 = {r.omega0}"
                      + (f" (f1 = {first:.5g} Hz)" if r.omega0 == "half-first" else " Hz"))
@@ -189,6 +199,43 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
         steps.append(f"modal derivatives: {len(md)} of the first {r.modal_derivatives} eigenmodes, "
                      f"{sum(k == 'modal_derivative' for k in modes.kinds)} kept (reduction.augment)")
     return modes, dropped, steps
+
+
+def _select_by_participation(bf: BodyFile, model, M, modes: ModeSet, say) -> tuple[ModeSet, list[Dropped]]:
+    """Model E: the eigenmodes kept by their participation factors for the body file's load cases.
+
+    Each case's supports and loads are applied to this body (reference.model.with_case); its static
+    deformation u_s is one load state; the factors are those of reduction.selection at the named
+    interfaces' motions. Rigid modes (Buckens frame) are always kept.
+    """
+    from reduction.selection import (
+        interface_points,
+        participation_factors,
+        select_by_participation,
+        static_deformations,
+    )
+    from reference.case import load_case
+    from reference.model import with_case
+
+    s = bf.recipe.select
+    states = []
+    for path in s.cases:
+        case = with_case(model, load_case(path))
+        if say:
+            say(f"participation: static deformation under {os.path.basename(path)} "
+                f"({len(case.case.loads)} load(s), {len(case.case.supports)} support(s))")
+        states += static_deformations(case.K, [case.load_vector()], constraints=case.constraint_vecs)
+    factors = participation_factors(modes, M, states, interface_points(*[model.interfaces[p] for p in s.points]))
+    kept, dropped = select_by_participation(modes, factors, threshold=s.threshold, count=s.count)
+    prov = dict(kept.provenance)
+    prov["selection"] = {"by": "participation", "count": s.count, "threshold": s.threshold,
+                         "cases": [os.path.basename(p) for p in s.cases], "points": list(s.points),
+                         "factors": {g: (None if not np.isfinite(f) else float(f))
+                                     for g, f in zip(modes.generators, factors)},
+                         "kept": [g for g in kept.generators if not g.startswith("rigid")]}
+    if say:
+        say(f"participation: kept {', '.join(prov['selection']['kept'])}")
+    return ModeSet(kept.vectors, kept.kinds, kept.frequencies_hz, kept.generators, kept.normalisation, prov), dropped
 
 
 def _modal_derivative_modes(model, K, M, basis, coords, constraints, clamped, say) -> ModeSet:

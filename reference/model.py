@@ -125,6 +125,25 @@ def build_model(case: Case, comm, allow_free: bool = False) -> ReferenceModel:
     if not case.supports and case.analysis != "transient" and not allow_free:
         raise InputError(f"{case.source}: no [[supports]]: a static analysis needs the body held "
                          "(e.g. [[supports]] interface = \"root\")")
+    return _supported(case, body, eb, interfaces)
+
+
+def with_case(model: ReferenceModel, case: Case) -> ReferenceModel:
+    """The body of ``model`` (its mesh, FE space and interfaces) under ``case``'s supports and loads.
+
+    The case's own mesh is not used: its supports and loads are applied to ``model``'s interfaces by
+    name (the caller checks that the names mean the same surfaces and points). K and M are assembled
+    on first use, with the case's Dirichlet supports. Collective.
+    """
+    missing = sorted(({s.interface for s in case.supports} | {ld.interface for ld in case.loads}) - set(model.interfaces))
+    if missing:
+        raise InputError(f"{case.source}: names interface(s) {', '.join(missing)}, which the body does not define "
+                         f"(interfaces: {', '.join(model.interfaces)})")
+    return _supported(case, model.body, model.eb, model.interfaces)
+
+
+def _supported(case: Case, body: BodyMesh, eb: ElasticBody, interfaces: dict) -> ReferenceModel:
+    """The model of ``case``'s supports (Dirichlet rows, interface constraint columns) on a built body."""
     if case.supports:
         check_no_mechanism(case.supports, {n: i.point for n, i in interfaces.items()}, source=case.source)
     dirichlet, constraint_vecs = [], []

@@ -114,7 +114,11 @@ def _modes_label(r) -> str:
     if r.recipe == "F":
         return f"recipe F (ω_a = {r.omega_a_hz:g} Hz)"
     parts = []
-    if r.eigen:
+    if r.eigen and r.select is not None:
+        s = r.select
+        parts.append(f"{s.count} of {r.eigen} em by participation" if s.count is not None
+                     else f"em of {r.eigen} with participation >= {s.threshold:g}")
+    elif r.eigen:
         parts.append(f"{r.eigen} em")
     if r.frm:
         nf = f"frm at {len(r.frm)} interfaces"
@@ -124,6 +128,11 @@ def _modes_label(r) -> str:
     if r.modal_derivatives:
         parts.append(f"{r.modal_derivatives} md")
     return " + ".join(parts)
+
+
+def _file_text(path: str) -> str:
+    with open(path, encoding="utf-8") as f:
+        return f.read()
 
 
 def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
@@ -147,8 +156,11 @@ def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None
         bf = _effects.requested_body_file(b.resolved_file, eff)
         requests = _effects.requests(eff, bf)
         mesh_key = mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0][:HASH_CHARS]
-        modal_key = content_hash({"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
-                                  "body_file": bf.text, "overrides": over, "mesh": mesh_key})
+        inputs = {"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
+                  "body_file": bf.text, "overrides": over, "mesh": mesh_key}
+        if bf.recipe.select is not None:      # the load cases of a participation selection are inputs too
+            inputs["selection_cases"] = [_file_text(p) for p in bf.recipe.select.cases]
+        modal_key = content_hash(inputs)
         mesh_path = os.path.join(cache, f"{mesh_key}.msh")
         modal_path = os.path.join(cache, f"{modal_key}.h5")
         cmd = ["nomo", "reduce", os.path.relpath(b.body_file), "-o", os.path.relpath(modal_path)]

@@ -29,14 +29,35 @@ BENCHMARKS = {
 
 
 def machine() -> str:
+    """The processor, cores, memory, load, and the stack the benchmarks run on (DOLFINx, PETSc, BLAS ...)."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as f:
             cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
+    memory = "?"
+    try:
+        with open("/proc/meminfo") as f:
+            kb = next(int(line.split()[1]) for line in f if line.startswith("MemTotal"))
+        memory = f"{kb / 2**20:.1f} GiB"
+    except (OSError, StopIteration, ValueError):
+        pass
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, load average {load:.2f}"
+    lines = [f"{cpu}, {os.cpu_count()} cores, {memory} memory, load average {load:.2f}"]
+    try:
+        sys.path.insert(0, ROOT)
+        from cli.system_info import format_info, system_info
+
+        lines.append(format_info(system_info()))
+    except Exception as exc:  # noqa: BLE001 - the header must not stop the benchmarks
+        lines.append(f"(stack versions unavailable: {type(exc).__name__}: {exc})")
+    return "\n".join(lines)
+
+
+def _relative(arg: str) -> str:
+    """A path inside the repository as the user types it from its root; anything else unchanged."""
+    return os.path.relpath(arg, ROOT) if os.path.isabs(arg) and arg.startswith(ROOT + os.sep) else arg
 
 
 def main(argv=None) -> int:
@@ -59,11 +80,14 @@ def main(argv=None) -> int:
         print(f"\n==== {name}: {' '.join(cmd)}", flush=True)
         t0 = time.perf_counter()
         rc = subprocess.call(cmd, cwd=ROOT)
-        rows.append((name, rc, time.perf_counter() - t0))
+        rows.append((name, rc, time.perf_counter() - t0, cmd))
     print("\n==== summary")
-    for name, rc, wall in rows:
+    for name, rc, wall, _ in rows:
         print(f"{name:<12} {'ok' if rc == 0 else f'FAILED (exit {rc})':<18} {wall:8.1f} s")
-    return 0 if all(rc == 0 for _, rc, _ in rows) else 1
+    print("\nrerun one of them alone (from the repository root):")
+    for name, _, _, cmd in rows:
+        print(f"  {name:<12} {' '.join(_relative(c) for c in cmd)}")
+    return 0 if all(rc == 0 for _, rc, _, _ in rows) else 1
 
 
 if __name__ == "__main__":

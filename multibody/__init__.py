@@ -32,12 +32,13 @@ from multibody.motors import JointMotor
 from multibody.pulley_loops import PulleyLoop
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
+from multibody.statics import StaticResponse, modal_static
 from multibody.system import System, rotation_about
 
 __all__ = [
     "Body", "BodyInertia", "CableLoop", "ConstantTorque", "Counters", "Event", "FixedJoint", "ForceElement", "GeneralizedAlpha",
     "GeometricStiffening", "Ground", "InlineJoint", "Joint", "JointMotor", "Latch", "Marker", "MarkerDef", "MarkerLoad", "PinnedRevoluteJoint", "PointJoint", "PrismaticJoint", "PulleyLoop",
-    "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State",
-    "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "rigid_body",
+    "RevoluteJoint", "RotationalSpringDamper", "SimulationResult", "SphericalJoint", "SpringDamper", "State", "StaticResponse",
+    "System", "ValidityMonitor", "ValidityWarning", "flexible_body", "generalized_alpha_parameters", "modal_static", "rigid_body",
     "rotation_about",
 ]

@@ -32,12 +32,14 @@ def _parser() -> argparse.ArgumentParser:
         reduce_cmd,
         reference_cmd,
         simulate_cmd,
+        study_cmd,
     )
 
     p = argparse.ArgumentParser(prog="nomo", description="Nodal reference solutions, modal reduction and "
                                 "flexible multibody simulation (FEniCSx/PETSc/SLEPc).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd, plan_cmd, simulate_cmd):
+    for mod in (mesh_cmd, info_cmd, modes_cmd, reference_cmd, reduce_cmd, demo_cmd, plan_cmd, simulate_cmd,
+                study_cmd):
         mod.register(sub)
     return p
 

@@ -1,7 +1,7 @@
 """Every example and library input file parses and validates, and does so without the heavy stack.
 
-Case files (examples/reference/), body files (examples/bodies/, bench/cases/) and scene files
-(scenes/library/) are read by the same parsers the commands use, in a fresh interpreter in which
+Case files (examples/reference/), body files (examples/bodies/, bench/cases/), scene files
+(scenes/library/) and study files (examples/studies/) are read by the same parsers the commands use, in a fresh interpreter in which
 importing PETSc, SLEPc, DOLFINx, UFL, basix or FFCx raises (gmsh, which checks mesh builder
 parameters, is allowed): a user can check an input file on a machine (or a login node) that lacks
 them, and a parser that grows such an import fails here. A file under bench/cases/ is a case file
@@ -33,6 +33,7 @@ sys.meta_path.insert(0, _Heavy())
 from reduction.body_file import load_body_file
 from reference.case import load_case
 from scenes.scene import load_scene
+from scenes.study.schema import load_study
 
 files = json.loads(sys.argv[1])
 for path in files["cases"]:
@@ -41,6 +42,8 @@ for path in files["bodies"]:
     load_body_file(path)
 for path in files["scenes"]:
     load_scene(path)
+for path in files["studies"]:
+    load_study(path)
 print(json.dumps({{k: len(v) for k, v in files.items()}}))
 """
 
@@ -53,7 +56,7 @@ def _files() -> dict:
     is_case = {p: tomllib.load(open(p, "rb")).get("analysis") is not None for p in bench}
     return {"cases": g("examples/reference/*.toml") + [p for p in bench if is_case[p]],
             "bodies": g("examples/bodies/*.toml") + [p for p in bench if not is_case[p]],
-            "scenes": g("scenes/library/*.toml")}
+            "scenes": g("scenes/library/*.toml"), "studies": g("examples/studies/*.toml")}
 
 
 def test_every_input_file_parses_without_petsc_or_dolfinx():

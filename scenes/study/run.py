@@ -1,0 +1,223 @@
+"""Run a study: the reference, then each variant once, each result kept as it completes.
+
+    run_study(study, out_dir, comm=comm)
+        reference: each case's own nodal analysis                       -> out_dir/variants/reference.json
+        nodal variant: each case re-run with the variant's analysis     -> out_dir/variants/<name>.json
+        modal variant: the body reduced once (cached by content hash in out_dir/cache/), then each case
+                       solved on the reduced body (multibody.statics)   -> out_dir/variants/<name>.json
+        the table, the Pareto plot and summary.json (scenes.study.report)
+
+Each variant's result is written atomically as it completes, with the content hash of its inputs
+(the case, body and study text it used, its overrides, nomo's schema versions): a rerun with the
+same inputs takes it from the file instead of computing it (after a killed run, only the variants
+that did not finish run again). A variant that fails is recorded with its error and the others
+still run. Costs are split into what is paid once (meshing and assembly for a nodal variant, the
+reduction for a modal one) and what is paid per run (each case's solve).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import time
+import traceback
+
+import numpy as np
+
+from core.errors import NomoError
+from core.files import atomic_file
+from core.parallel import run_on_root
+
+__all__ = ["RESULT_SCHEMA", "run_study", "variant_path"]
+
+RESULT_SCHEMA = "nomo-study-variant/1"
+COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
+
+
+def variant_path(out_dir: str, name: str) -> str:
+    """The result file of variant ``name`` (the reference is ``reference``) under ``out_dir``."""
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "variant"
+    return os.path.join(out_dir, "variants", f"{slug}.json")
+
+
+def _text(path: str) -> str:
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
+def _hash(obj) -> str:
+    from reduction.modal_data import SCHEMA as MODAL_SCHEMA
+
+    text = json.dumps({"result_schema": RESULT_SCHEMA, "modal_schema": MODAL_SCHEMA, **obj}, sort_keys=True,
+                      separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _cached(path: str, inputs_hash: str):
+    """The stored result at ``path`` if it completed with these inputs, else None."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            stored = json.load(f)
+    except (OSError, ValueError):
+        return None
+    if stored.get("schema") == RESULT_SCHEMA and stored.get("inputs_hash") == inputs_hash and stored.get("status") == "ok":
+        return stored
+    return None
+
+
+def _write(comm, path: str, result: dict) -> None:
+    def work():
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with atomic_file(path) as tmp:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(result, f, indent=2)
+    run_on_root(comm, work, what=f"writing {path}")
+
+
+def _motions(result_motions: dict, points) -> dict:
+    return {p: [float(v) for v in result_motions[p]] for p in points}
+
+
+# ------------------------------------------------------------------------------- nodal
+def _run_nodal(study, case_path: str, overrides: dict, comm, say) -> dict:
+    """One case's nodal analysis: interface motions at the study's points, times, DOFs, iterations."""
+    from reference.analyses import runner
+    from reference.case import load_case
+    from reference.model import build_model
+
+    case = load_case(case_path, overrides)
+    t0 = time.perf_counter()
+    model = build_model(case, comm)
+    K, M = model.K, model.M                  # assembled here: part of what is paid once
+    del K, M
+    t1 = time.perf_counter()
+    say(f"  {os.path.basename(case_path)}: {case.analysis} on {model.n_dofs} DOFs")
+    result = runner(case.analysis)(model, progress=None)
+    t2 = time.perf_counter()
+    final = result.final_interfaces()
+    motions = {p: final[p]["u"] + final[p]["rot"] for p in study.points}
+    out = {"motions": _motions(motions, study.points), "once_s": t1 - t0, "run_s": t2 - t1,
+           "n_dofs": int(model.n_dofs)}
+    for key in ("newton_iterations", "load_factor"):
+        if key in result.summary:
+            value = result.summary[key]
+            out[key] = int(np.sum(value)) if key == "newton_iterations" else float(value)
+    return out
+
+
+def _nodal_variant(study, name: str, overrides: dict, comm, say) -> dict:
+    cases = {}
+    for path in study.cases:
+        cases[os.path.basename(path)] = _run_nodal(study, path, overrides, comm, say)
+    cost = {"once_s": sum(c["once_s"] for c in cases.values()), "per_run_s": sum(c["run_s"] for c in cases.values()),
+            "n_dofs": max(c["n_dofs"] for c in cases.values())}
+    if any("newton_iterations" in c for c in cases.values()):
+        cost["newton_iterations"] = sum(c.get("newton_iterations", 0) for c in cases.values())
+    return {"cases": {k: {"motions": c["motions"], "run_s": c["run_s"]} for k, c in cases.items()}, "cost": cost}
+
+
+# ------------------------------------------------------------------------------- modal
+def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
+    """Reduce the body once (cached by content hash), then solve every case on the reduced body."""
+    from meshes.registry import mesh_hash
+    from multibody.statics import modal_static
+    from reduction.body_file import load_body_file
+    from reduction.modal_data import read_modal_data, write_modal_data
+    from reduction.reduce_body import reduce_body
+    from reference.case import load_case
+
+    bf = load_body_file(variant.body, variant.overrides)
+    inputs = {"body_file": bf.text, "overrides": variant.overrides,
+              "mesh": mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0]}
+    if bf.recipe.select is not None:
+        inputs["selection_cases"] = [_text(p) for p in bf.recipe.select.cases]
+    path = os.path.join(out_dir, "cache", f"{_hash(inputs)}.h5")
+    t0 = time.perf_counter()
+    reduced_now = not os.path.isfile(path)
+    if reduced_now:
+        say(f"  reducing {os.path.basename(variant.body)} ({len(variant.overrides)} override(s)) -> {path}")
+        red = reduce_body(bf, comm)
+        def write(data=red.data):
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            write_modal_data(path, data)
+        run_on_root(comm, write, what=f"writing {path}")
+    once = time.perf_counter() - t0
+
+    def solve_all():
+        data = read_modal_data(path)
+        out = {}
+        for case_path in study.cases:
+            case = load_case(case_path)
+            t = time.perf_counter()
+            s = modal_static(data, case.supports, case.loads, source=case_path)
+            out[os.path.basename(case_path)] = {"motions": _motions(s.motions, study.points),
+                                                "run_s": time.perf_counter() - t, "cond": s.cond}
+        freqs = data.frequencies_hz
+        return out, {"n_modes": int(data.n_modes), "f_max_hz": float(np.max(freqs)) if len(freqs) else None,
+                     "kinds": {k: int(sum(1 for x in data.kinds if x == k)) for k in sorted(set(data.kinds))}}
+
+    cases, apriori = run_on_root(comm, solve_all, what=f"the modal static solves of {variant.name}")
+    cost = {"once_s": once, "per_run_s": sum(c["run_s"] for c in cases.values()), "n_modes": apriori["n_modes"],
+            "reduced_in_this_run": reduced_now, "modal_data": path}
+    return {"cases": cases, "cost": cost, "a_priori": apriori}
+
+
+# ------------------------------------------------------------------------------- the study
+def run_study(study, out_dir: str, *, comm, progress=None) -> dict:
+    """Run ``study`` (a scenes.study.schema.Study) into ``out_dir`` on ``comm``; the summary (every rank).
+
+    Collective. The reference must succeed (a study without it has nothing to compare); a variant
+    that fails is recorded with its error and the rest still run.
+    """
+    from scenes.study.report import summarise, write_reports
+
+    say = progress or (lambda msg: None)
+    case_texts = {os.path.basename(p): _text(p) for p in study.cases}
+    t_start = time.perf_counter()
+    results = {}
+    entries = [("reference", None)] + [(v.name, v) for v in study.variants]
+    for i, (name, v) in enumerate(entries):
+        path = variant_path(out_dir, name)
+        if v is None:
+            inputs = {"kind": "reference", "cases": case_texts, "points": list(study.points)}
+        elif v.kind == "nodal":
+            inputs = {"kind": "nodal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides}
+        else:
+            inputs = {"kind": "modal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides,
+                      "body": _text(v.body)}
+        h = _hash(inputs)
+        stored = _cached(path, h)
+        if stored is not None:
+            say(f"[{i}/{len(entries) - 1}] {name}: done in an earlier run ({path})")
+            results[name] = {**stored, "from_earlier_run": True}
+            continue
+        say(f"[{i}/{len(entries) - 1}] {name}" + ("" if v is None else f" ({v.kind})"))
+        t0 = time.perf_counter()
+        result = {"schema": RESULT_SCHEMA, "name": name, "kind": "reference" if v is None else v.kind,
+                  "inputs_hash": h}
+        try:
+            if v is None:
+                result.update(_nodal_variant(study, name, {}, comm, say))
+            elif v.kind == "nodal":
+                result.update(_nodal_variant(study, name, v.overrides, comm, say))
+            else:
+                result.update(_modal_variant(study, v, out_dir, comm, say))
+            result["status"] = "ok"
+        except NomoError as exc:
+            if v is None:
+                raise
+            result.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}"})
+        except Exception as exc:  # noqa: BLE001 - one variant's crash must not lose the others
+            if v is None:
+                raise
+            result.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                           "traceback": traceback.format_exc(limit=6)})
+        result["wall_s"] = time.perf_counter() - t0
+        if result["status"] != "ok":
+            say(f"    failed: {result['error']}")
+        _write(comm, path, result)
+        results[name] = result
+    summary = summarise(study, results, wall_s=time.perf_counter() - t_start, ranks=comm.size)
+    run_on_root(comm, lambda: write_reports(summary, out_dir), what=f"writing the reports into {out_dir}")
+    return summary

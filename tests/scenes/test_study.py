@@ -1,0 +1,164 @@
+"""`nomo study`: a reference and variants side by side (scenes/study), on a bar whose answers are known.
+
+The bar (0.4 x 0.08 x 0.05 m steel, Q2 hexahedra) is held at its root interface (all six components
+of the patch's rigid fit) and loaded at its tip by a general force and moment. Independent
+references:
+* variant A re-runs the reference's own analysis: its error is exactly zero (the same computation);
+* the modal variant "static modes" keeps the inertia-relief static modes of the root's and the
+  tip's unit loads: the nodal solution K u = p_tip + B_root μ lies exactly in the span of those
+  modes and the rigid motions (the load p_tip + B_root μ is self-equilibrated, so inertia relief
+  leaves it unchanged, and it is a combination of the two interfaces' unit loads), so its error is
+  round-off;
+* the modal variant "8 em" (free-free eigenmodes only) misses the local root and tip deformation:
+  its error is large, and the table shows that.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+from mpi4py import MPI
+
+from core.errors import InputError
+from scenes.study.run import run_study, variant_path
+from scenes.study.schema import load_study
+from tests.conftest import run_nomo
+from tests.reference.conditioning import bar_kappa
+from tests.tolerances import SAFETY, solve_bound
+
+MESH = """
+[mesh]
+builder = "bar"
+params = { length = 0.4, width = 0.08, height = 0.05 }
+size = 0.025
+hex = true
+order = 1
+[materials]
+steel = "E=210e9,nu=0.3,rho=7850"
+[interfaces.root]
+surface = "end0"
+[interfaces.tip]
+surface = "end1"
+"""
+CASE = MESH + """
+[[supports]]
+interface = "root"
+kind = "interface"
+[[loads]]
+interface = "tip"
+force = [30.0, 100.0, -50.0]
+moment = [2.0, 0.0, 1.0]
+[analysis]
+type = "linear_static"
+"""
+BODY = 'title = "study bar"\n' + MESH + "[modes]\neigen = 8\n"
+STUDY = """
+title = "bar: a tip load, the root held"
+[reference]
+cases = ["tipload.toml"]
+[outputs]
+points = ["tip"]
+[variants.A]
+kind = "nodal"
+analysis = "linear_static"
+[variants."static modes"]
+kind = "modal"
+body = "body.toml"
+modes = { eigen = 0, frm = ["root", "tip"], omega0 = 0.0 }
+[variants."8 em"]
+kind = "modal"
+body = "body.toml"
+"""
+
+
+def _files(folder, study=STUDY, case=CASE):
+    (folder / "tipload.toml").write_text(case)
+    (folder / "body.toml").write_text(BODY)
+    (folder / "study.toml").write_text(study)
+    return str(folder / "study.toml")
+
+
+@pytest.fixture(scope="module")
+def studied(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("study")
+    out = folder / "out"
+    summary = run_study(load_study(_files(folder)), str(out), comm=MPI.COMM_WORLD)
+    return folder, out, summary
+
+
+def _variant(summary, name):
+    return next(v for v in summary["variants"] if v["name"] == name)
+
+
+@pytest.mark.roundoff
+def test_the_errors_are_the_known_ones(studied):
+    _, _, summary = studied
+    assert summary["failed"] == []
+    a = _variant(summary, "A")
+    assert a["error"] == 0.0 and all(x == 0.0 for x in a["errors"]["tipload.toml"]["tip"]["signed_percent"])
+    # Static modes: the exact span, so only the solves' round-off is left: the nodal reference and the
+    # static modes each come from a solve with the bar's κ (closed form), SAFETY for the projections.
+    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    assert _variant(summary, "static modes")["error"] <= 2 * SAFETY * solve_bound(kappa)
+    # Eigenmodes alone: a truncation error of tens of per cent (seen 32 %): a modelling quantity, bounded
+    # below so that the table cannot report a truncated set as exact.
+    assert _variant(summary, "8 em")["error"] > 0.05
+    assert "static modes" in summary["pareto_front"] and "A" in summary["pareto_front"]
+    assert _variant(summary, "static modes")["cost"]["n_modes"] == 12
+    assert _variant(summary, "8 em")["a_priori"]["n_modes"] == 8
+
+
+def test_the_reports_are_written(studied):
+    _, out, summary = studied
+    for name in ("table.md", "table.csv", "pareto.png", "summary.json"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "summary.json").read_text())["pareto_front"] == summary["pareto_front"]
+    table = (out / "table.md").read_text()
+    assert "| tipload.toml | tip | 8 em |" in table and "reference" in table
+    assert not [n for n in os.listdir(out) if n.startswith(".nomo-tmp")]
+
+
+def test_a_rerun_computes_only_what_is_missing(studied):
+    folder, out, _ = studied
+    os.remove(variant_path(str(out), "8 em"))               # as if the run had been killed during "8 em"
+    summary = run_study(load_study(str(folder / "study.toml")), str(out), comm=MPI.COMM_WORLD)
+    again = {v["name"]: v["from_earlier_run"] for v in summary["variants"]}
+    assert again == {"A": True, "static modes": True, "8 em": False}
+    # The reduction of "8 em" is cached by its inputs' hash: not recomputed either.
+    assert _variant(summary, "8 em")["cost"]["reduced_in_this_run"] is False
+
+
+def test_a_changed_case_reruns_everything(studied, tmp_path):
+    folder, out, _ = studied
+    _files(tmp_path, case=CASE.replace("[30.0, 100.0, -50.0]", "[0.0, 100.0, 0.0]"))
+    summary = run_study(load_study(str(tmp_path / "study.toml")), str(out), comm=MPI.COMM_WORLD)
+    assert not any(v["from_earlier_run"] for v in summary["variants"])
+
+
+def test_the_command_line(studied, tmp_path):
+    folder, _, _ = studied
+    proc = run_nomo(["study", folder / "study.toml", "-o", tmp_path / "cli", "--only", "A", "--quiet"])
+    assert "Pareto front: A" in proc.stdout
+    assert sorted(os.listdir(tmp_path / "cli" / "variants")) == ["A.json", "reference.json"]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda s: s.replace('cases = ["tipload.toml"]', 'cases = ["nothere.toml"]'), "nothere.toml"),
+    (lambda s: s.replace('points = ["tip"]', 'points = ["p20"]'), "'p20', which case 'tipload.toml' does not define"),
+    (lambda s: s.replace('analysis = "linear_static"', 'analysis = "buckling"'), "must be one of linear_static"),
+    (lambda s: s.replace('kind = "nodal"', 'kind = "nodel"'), "kind = 'nodel'"),
+    (lambda s: s + "\n[extra]\nx = 1\n", "unknown key 'extra'"),
+    (lambda s: s.replace('body = "body.toml"\nmodes', 'body = "body.toml"\nmode = 1\nmodes'), "unknown key 'mode'"),
+    (lambda s: s.replace("modes = { eigen = 0,", "modes = { eigen = -1,"), "modes.eigen = -1"),
+])
+def test_bad_study_files_are_named_before_any_work(tmp_path, edit, message):
+    path = _files(tmp_path, study=edit(STUDY))
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        load_study(path)
+
+
+def test_a_dirichlet_case_is_refused_for_modal_variants(tmp_path):
+    path = _files(tmp_path, case=CASE.replace('kind = "interface"', 'kind = "dirichlet"'))
+    with pytest.raises(InputError, match='kind = "interface" in the case'):
+        load_study(path)

@@ -162,3 +162,33 @@ def test_a_dirichlet_case_is_refused_for_modal_variants(tmp_path):
     path = _files(tmp_path, case=CASE.replace('kind = "interface"', 'kind = "dirichlet"'))
     with pytest.raises(InputError, match='kind = "interface" in the case'):
         load_study(path)
+
+
+def test_a_killed_study_keeps_what_finished(tmp_path):
+    """SIGKILL while the study runs; the rerun takes every finished variant from its file, computes the rest."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from tests.conftest import ROOT, _env
+
+    path = _files(tmp_path)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cli", "study", path, "-o", str(out), "--quiet"], cwd=ROOT,
+                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = out / "variants" / "A.json"
+    deadline = time.monotonic() + 300
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    assert first.exists(), "the study ended or timed out before its first variant finished"
+    finished = {p.name for p in (out / "variants").iterdir() if p.suffix == ".json"}
+    for p in (out / "variants").iterdir():                 # written atomically: every file is whole JSON
+        json.loads(p.read_text())
+    summary = run_study(load_study(path), str(out), comm=MPI.COMM_WORLD)
+    reused = {v["name"]: v["from_earlier_run"] for v in summary["variants"]}
+    names = {"A": "A.json", "static modes": "static_modes.json", "8 em": "8_em.json"}
+    assert reused == {n: f in finished for n, f in names.items()}
+    assert summary["failed"] == [] and not [n for n in os.listdir(out) if n.startswith(".nomo-tmp")]

@@ -21,6 +21,9 @@ def register(sub) -> None:
     p.add_argument("study", metavar="STUDY.toml")
     p.add_argument("-o", "--output", metavar="DIR", help="results folder (default: ./<study>)")
     p.add_argument("--only", nargs="+", metavar="VARIANT", help="run these variants only (the reference always)")
+    p.add_argument("--parallel", choices=("none", "variants"), default="none",
+                   help="under mpirun: 'variants' splits the ranks into groups that run the variants side by "
+                        "side (the reference on all ranks); default: every variant on all ranks in turn")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(run=run)
@@ -40,7 +43,7 @@ def run(args) -> int:
         raise InputError(f"-o {args.output}: exists and is not a folder; give a folder for the study's results")
     con.progress(f"{args.study}: reference + {len(study.variants)} variant(s), {len(study.cases)} case(s), "
                  f"{comm.size} rank(s) -> {out}")
-    summary = run_study(study, out, comm=comm, progress=con.progress)
+    summary = run_study(study, out, comm=comm, parallel_variants=args.parallel == "variants", progress=con.progress)
     if args.json:
         con.json(summary)
         return 1 if summary["failed"] else 0

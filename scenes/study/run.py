@@ -164,10 +164,13 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
 
 
 # ------------------------------------------------------------------------------- the study
-def run_study(study, out_dir: str, *, comm, progress=None) -> dict:
+def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, progress=None) -> dict:
     """Run ``study`` (a scenes.study.schema.Study) into ``out_dir`` on ``comm``; the summary (every rank).
 
-    Collective. The reference must succeed (a study without it has nothing to compare); a variant
+    Collective. The reference runs on all ranks of ``comm``. With ``parallel_variants`` the ranks
+    split into min(ranks, variants) groups and variant i runs on group i mod groups (a nodal
+    variant distributed over its group's ranks); the results meet on every rank before the
+    reports. The reference must succeed (a study without it has nothing to compare); a variant
     that fails is recorded with its error and the rest still run.
     """
     from scenes.study.report import summarise, write_reports
@@ -175,9 +178,35 @@ def run_study(study, out_dir: str, *, comm, progress=None) -> dict:
     say = progress or (lambda msg: None)
     case_texts = {os.path.basename(p): _text(p) for p in study.cases}
     t_start = time.perf_counter()
-    results = {}
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
-    for i, (name, v) in enumerate(entries):
+    results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say)
+    groups = min(comm.size, len(study.variants)) if parallel_variants else 1
+    if groups > 1:
+        color = comm.rank % groups
+        sub = comm.Split(color, comm.rank)
+        mine = [(i, e) for i, e in enumerate(entries[1:], start=1) if (i - 1) % groups == color]
+        # Progress goes through the caller's console, which prints on rank 0 of ``comm`` only: group 0's lines.
+        tagged = (lambda msg, c=color: say(f"(group {c}) {msg}"))
+        done = {}
+        for i, e in mine:
+            done.update(_run_entries(study, [e], i, out_dir, sub, case_texts, tagged))
+        sub.Free()
+        for part in comm.allgather(done if comm.rank < groups else {}):
+            results.update(part)
+        results = {name: results[name] for name, _ in entries}      # file order
+    else:
+        results.update(_run_entries(study, entries[1:], 1, out_dir, comm, case_texts, say))
+    summary = summarise(study, results, wall_s=time.perf_counter() - t_start, ranks=comm.size)
+    summary["parallel_variants"] = groups
+    run_on_root(comm, lambda: write_reports(summary, out_dir), what=f"writing the reports into {out_dir}")
+    return summary
+
+
+def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dict, say) -> dict:
+    """Run (name, variant) entries (variant None: the reference) on ``comm``; {name: result} on every rank."""
+    results = {}
+    n_total = len(study.variants)
+    for i, (name, v) in enumerate(entries, start=first):
         path = variant_path(out_dir, name)
         if v is None:
             inputs = {"kind": "reference", "cases": case_texts, "points": list(study.points)}
@@ -189,10 +218,10 @@ def run_study(study, out_dir: str, *, comm, progress=None) -> dict:
         h = _hash(inputs)
         stored = _cached(path, h)
         if stored is not None:
-            say(f"[{i}/{len(entries) - 1}] {name}: done in an earlier run ({path})")
+            say(f"[{i}/{n_total}] {name}: done in an earlier run ({path})")
             results[name] = {**stored, "from_earlier_run": True}
             continue
-        say(f"[{i}/{len(entries) - 1}] {name}" + ("" if v is None else f" ({v.kind})"))
+        say(f"[{i}/{n_total}] {name}" + ("" if v is None else f" ({v.kind})"))
         t0 = time.perf_counter()
         result = {"schema": RESULT_SCHEMA, "name": name, "kind": "reference" if v is None else v.kind,
                   "inputs_hash": h}
@@ -218,6 +247,4 @@ def run_study(study, out_dir: str, *, comm, progress=None) -> dict:
             say(f"    failed: {result['error']}")
         _write(comm, path, result)
         results[name] = result
-    summary = summarise(study, results, wall_s=time.perf_counter() - t_start, ranks=comm.size)
-    run_on_root(comm, lambda: write_reports(summary, out_dir), what=f"writing the reports into {out_dir}")
-    return summary
+    return results

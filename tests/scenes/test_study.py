@@ -192,3 +192,28 @@ def test_a_killed_study_keeps_what_finished(tmp_path):
     names = {"A": "A.json", "static modes": "static_modes.json", "8 em": "8_em.json"}
     assert reused == {n: f in finished for n, f in names.items()}
     assert summary["failed"] == [] and not [n for n in os.listdir(out) if n.startswith(".nomo-tmp")]
+
+
+@pytest.mark.mpi
+@pytest.mark.roundoff
+def test_variants_in_parallel_give_the_serial_table(tmp_path):
+    """`mpirun -n 2 nomo study --parallel variants`: two groups of one rank run the variants side by side,
+    the reference runs on both ranks; the table is the serial one to round-off."""
+    from tests.conftest import run_nomo_json
+
+    path = _files(tmp_path)
+    serial = run_nomo_json(["study", path, "-o", tmp_path / "one"])
+    parallel = run_nomo_json(["study", path, "-o", tmp_path / "two", "--parallel", "variants"], ranks=2)
+    assert parallel["ranks"] == 2 and parallel["parallel_variants"] == 2 and parallel["failed"] == []
+    # The reference on 2 ranks against 1: the same solve in another summation order, each within
+    # solve_bound(κ) of the exact one (κ of the bar in closed form); every variant's error moves by at most that.
+    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    bound = 2 * solve_bound(kappa)
+    for a, b in zip(serial["variants"], parallel["variants"]):
+        assert a["name"] == b["name"] and a["status"] == b["status"] == "ok"
+        assert abs(a["error"] - b["error"]) <= bound * (1 + a["error"]), (a["name"], a["error"], b["error"])
+    ref1 = serial["reference"]["cases"]["tipload.toml"]["motions"]["tip"]
+    ref2 = parallel["reference"]["cases"]["tipload.toml"]["motions"]["tip"]
+    for sl in (slice(0, 3), slice(3, 6)):
+        scale = max(abs(x) for x in ref1[sl])
+        assert max(abs(x - y) for x, y in zip(ref1[sl], ref2[sl])) <= bound * scale

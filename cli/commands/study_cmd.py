@@ -24,6 +24,12 @@ def register(sub) -> None:
     p.add_argument("--parallel", choices=("none", "variants"), default="none",
                    help="under mpirun: 'variants' splits the ranks into groups that run the variants side by "
                         "side (the reference on all ranks); default: every variant on all ranks in turn")
+    p.add_argument("--reference-only", action="store_true",
+                   help="run the reference only (a batch job's first step; the variants then reuse it)")
+    p.add_argument("--collect", action="store_true",
+                   help="compute nothing: the table from the finished results in DIR (a batch job's last step); "
+                        "missing variants are listed")
+    p.add_argument("--list", action="store_true", help="print the variant names, one per line, and stop")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(run=run)
@@ -38,12 +44,21 @@ def run(args) -> int:
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     study = load_study(args.study).only(args.only)         # every input checked before any work
+    if args.list:
+        for v in study.variants:
+            con.out(v.name)
+        return 0
+    if args.reference_only and (args.only or args.collect):
+        raise InputError("--reference-only runs the reference alone: drop --only / --collect")
+    if args.reference_only:
+        study = study.without_variants()
     out = os.path.abspath(args.output or os.path.splitext(os.path.basename(args.study))[0])
     if os.path.exists(out) and not os.path.isdir(out):
         raise InputError(f"-o {args.output}: exists and is not a folder; give a folder for the study's results")
     con.progress(f"{args.study}: reference + {len(study.variants)} variant(s), {len(study.cases)} case(s), "
                  f"{comm.size} rank(s) -> {out}")
-    summary = run_study(study, out, comm=comm, parallel_variants=args.parallel == "variants", progress=con.progress)
+    summary = run_study(study, out, comm=comm, parallel_variants=args.parallel == "variants", collect=args.collect,
+                        progress=con.progress)
     if args.json:
         con.json(summary)
         return 1 if summary["failed"] else 0

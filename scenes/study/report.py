@@ -101,7 +101,7 @@ def table_rows(summary: dict):
                 cost = e["cost"]
                 size = cost.get("n_dofs", cost.get("n_modes", ""))
                 if e["status"] != "ok":
-                    rows.append([case, p, e["name"], "failed: " + str(e.get("error_message", ""))[:60]]
+                    rows.append([case, p, e["name"], f"{e['status']}: " + str(e.get("error_message", ""))[:60]]
                                 + [""] * 7 + ["", "", str(size)])
                     continue
                 err = e["errors"][case][p]

@@ -25,7 +25,7 @@ import traceback
 
 import numpy as np
 
-from core.errors import NomoError
+from core.errors import InputError, NomoError
 from core.files import atomic_file
 from core.parallel import run_on_root
 
@@ -164,14 +164,16 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
 
 
 # ------------------------------------------------------------------------------- the study
-def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, progress=None) -> dict:
+def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, collect: bool = False,
+              progress=None) -> dict:
     """Run ``study`` (a scenes.study.schema.Study) into ``out_dir`` on ``comm``; the summary (every rank).
 
     Collective. The reference runs on all ranks of ``comm``. With ``parallel_variants`` the ranks
     split into min(ranks, variants) groups and variant i runs on group i mod groups (a nodal
     variant distributed over its group's ranks); the results meet on every rank before the
     reports. The reference must succeed (a study without it has nothing to compare); a variant
-    that fails is recorded with its error and the rest still run.
+    that fails is recorded with its error and the rest still run. ``collect``: compute nothing, take
+    every result from its file (a batch job's last step); a variant without one is reported missing.
     """
     from scenes.study.report import summarise, write_reports
 
@@ -179,8 +181,8 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, pro
     case_texts = {os.path.basename(p): _text(p) for p in study.cases}
     t_start = time.perf_counter()
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
-    results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say)
-    groups = min(comm.size, len(study.variants)) if parallel_variants else 1
+    results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
+    groups = min(comm.size, len(study.variants)) if parallel_variants and not collect else 1
     if groups > 1:
         color = comm.rank % groups
         sub = comm.Split(color, comm.rank)
@@ -195,14 +197,14 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, pro
             results.update(part)
         results = {name: results[name] for name, _ in entries}      # file order
     else:
-        results.update(_run_entries(study, entries[1:], 1, out_dir, comm, case_texts, say))
+        results.update(_run_entries(study, entries[1:], 1, out_dir, comm, case_texts, say, collect))
     summary = summarise(study, results, wall_s=time.perf_counter() - t_start, ranks=comm.size)
     summary["parallel_variants"] = groups
     run_on_root(comm, lambda: write_reports(summary, out_dir), what=f"writing the reports into {out_dir}")
     return summary
 
 
-def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dict, say) -> dict:
+def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dict, say, collect=False) -> dict:
     """Run (name, variant) entries (variant None: the reference) on ``comm``; {name: result} on every rank."""
     results = {}
     n_total = len(study.variants)
@@ -220,6 +222,15 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
         if stored is not None:
             say(f"[{i}/{n_total}] {name}: done in an earlier run ({path})")
             results[name] = {**stored, "from_earlier_run": True}
+            continue
+        if collect:
+            fix = (f"nomo study {study.source} -o {out_dir}" + ("" if v is None else f" --only '{name}'"))
+            if v is None:
+                raise InputError(f"--collect: {out_dir} holds no finished reference for these inputs ({path}); "
+                                 f"run it first: {fix} --reference-only")
+            say(f"[{i}/{n_total}] {name}: missing")
+            results[name] = {"schema": RESULT_SCHEMA, "name": name, "kind": v.kind, "status": "missing",
+                             "error": f"no finished result with these inputs in {path}; run: {fix}"}
             continue
         say(f"[{i}/{n_total}] {name}" + ("" if v is None else f" ({v.kind})"))
         t0 = time.perf_counter()

@@ -66,6 +66,10 @@ class Study:
     variants: tuple[Variant, ...]
     text: str = field(default="", repr=False)
 
+    def without_variants(self) -> "Study":
+        """The study with its reference only (``--reference-only``: a batch job's first step)."""
+        return Study(self.source, self.title, self.cases, self.points, (), self.text)
+
     def only(self, names) -> "Study":
         """The study with the named variants only (``--only``); unknown names are an InputError."""
         names = list(names or ())

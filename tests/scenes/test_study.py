@@ -217,3 +217,68 @@ def test_variants_in_parallel_give_the_serial_table(tmp_path):
     for sl in (slice(0, 3), slice(3, 6)):
         scale = max(abs(x) for x in ref1[sl])
         assert max(abs(x - y) for x, y in zip(ref1[sl], ref2[sl])) <= bound * scale
+
+
+def test_the_batch_steps_give_the_whole_table(studied, tmp_path):
+    """A batch job's steps (mpi_runs/study_slurm.sh): --reference-only, one --only per variant, --collect."""
+    folder, _, summary = studied
+    study = str(folder / "study.toml")
+    out = tmp_path / "batch"
+    missing = run_nomo(["study", study, "-o", out, "--collect", "--quiet"], check=False)
+    assert missing.returncode == 2 and "--reference-only" in missing.stderr
+    names = run_nomo(["study", study, "--list"]).stdout.splitlines()
+    assert names == ["A", "static modes", "8 em"]
+    run_nomo(["study", study, "-o", out, "--reference-only", "--quiet"])
+    partial = run_nomo(["study", study, "-o", out, "--collect", "--quiet"], check=False)
+    assert partial.returncode == 1 and "missing" in partial.stdout
+    for name in names:
+        run_nomo(["study", study, "-o", out, "--only", name, "--quiet"])
+    collected = json.loads(run_nomo(["study", study, "-o", out, "--collect", "--json"]).stdout)
+    assert collected["failed"] == [] and {"A", "static modes"} <= set(collected["pareto_front"])
+    # The same computations in other processes (whose BLAS may run another number of threads, another
+    # summation order): each error within the reference solve's round-off, as in the parallel test.
+    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    for a, b in zip(summary["variants"], collected["variants"]):
+        assert a["name"] == b["name"] and b["from_earlier_run"]
+        assert abs(a["error"] - b["error"]) <= 2 * solve_bound(kappa) * (1 + a["error"])
+
+
+def test_the_slurm_script_submits_the_three_steps(studied, tmp_path):
+    """mpi_runs/study_slurm.sh against a stand-in `sbatch` that runs each job at once, in submission order
+    (the order the dependencies impose), array tasks one after the other; the table is the whole one."""
+    import stat
+    import subprocess
+
+    from tests.conftest import ROOT, _env
+
+    folder, _, summary = studied
+    fake = tmp_path / "bin" / "sbatch"
+    fake.parent.mkdir()
+    fake.write_text("""#!/usr/bin/env bash
+wrap=; array=
+for a in "$@"; do case $a in --wrap=*) wrap=${a#--wrap=};; --array=*) array=${a#--array=};; esac; done
+echo "$@" >> "$(dirname "$0")/calls"
+id=$(( $(wc -l < "$(dirname "$0")/calls") ))
+if [ -n "$array" ]; then
+  for i in $(seq ${array%-*} ${array#*-}); do SLURM_ARRAY_TASK_ID=$i bash -c "$wrap" >/dev/null 2>&1 || exit 1; done
+else
+  bash -c "$wrap" >/dev/null 2>&1 || exit 1
+fi
+echo $id
+""")
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    env = _env()
+    env["PATH"] = f"{fake.parent}{os.pathsep}{env['PATH']}"
+    env["NOMO"] = f"{os.path.dirname(os.path.abspath(__import__('sys').executable))}/nomo"
+    out = tmp_path / "slurm-run"
+    proc = subprocess.run(["bash", os.path.join(ROOT, "mpi_runs", "study_slurm.sh"), str(folder / "study.toml"),
+                           str(out), "1"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "variants 2 (3 tasks)" in proc.stdout
+    calls = (fake.parent / "calls").read_text().splitlines()
+    assert len(calls) == 3 and "--dependency=afterok:1" in calls[1] and "--dependency=afterany:2" in calls[2]
+    collected = json.loads((out / "summary.json").read_text())
+    assert collected["failed"] == [] and [v["name"] for v in collected["variants"]] == ["A", "static modes", "8 em"]
+    # The front orders by time, which is noise between the two modal variants (both microseconds); A (exact)
+    # and "static modes" (exact span, far faster than A) are on it whatever the timings.
+    assert {"A", "static modes"} <= set(collected["pareto_front"])

@@ -25,6 +25,7 @@ BENCHMARKS = {
     "reduction": ("bench_reduction.py", [], ["--quick"]),
     "exudyn": ("bench_exudyn.py", ["-o", "{out}"], ["--quick", "-o", "{out}"]),
     "deployment": ("bench_deployment.py", ["-o", "{out}"], ["--mesh-size", "0.3", "--t-end", "20", "-o", "{out}"]),
+    "study": ("bench_study.py", ["-o", "{out}"], ["--only", "A", "first 10 em", "-o", "{out}"]),
 }
 
 

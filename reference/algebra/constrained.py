@@ -111,11 +111,20 @@ def columns_matrix(vecs: list[PETSc.Vec]) -> PETSc.Mat:
     k = len(vecs)
     comm = v0.getComm()
     arrays = [v.getArray(readonly=True) for v in vecs]
-    nz = np.zeros(n_local, dtype=np.int32)
-    for a in arrays:
-        nz += (a != 0.0).astype(np.int32)
-    M = PETSc.Mat().createAIJ([[n_local, n_global], [PETSc.DECIDE, k]], comm=comm)
-    M.setPreallocationNNZ((np.maximum(nz, 1), np.maximum(nz, 1)))
+    # The k columns are split over the ranks as PETSc splits them; a row's entries in this rank's columns
+    # go to the diagonal block, the others to the off-diagonal one. Each count must not exceed its block's
+    # width (PETSc >= 3.20 checks: a rank that owns no column has a diagonal block of width 0).
+    k_local, _ = PETSc.Sys.splitOwnership(k, comm=comm)
+    c0 = comm.tompi4py().exscan(k_local) or 0
+    d_nz = np.zeros(n_local, dtype=PETSc.IntType)
+    o_nz = np.zeros(n_local, dtype=PETSc.IntType)
+    for j, a in enumerate(arrays):
+        if c0 <= j < c0 + k_local:
+            d_nz += (a != 0.0)
+        else:
+            o_nz += (a != 0.0)
+    M = PETSc.Mat().createAIJ([[n_local, n_global], [k_local, k]], comm=comm)
+    M.setPreallocationNNZ((d_nz, o_nz))
     M.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
     r0, _ = v0.getOwnershipRange()
     for j, a in enumerate(arrays):

@@ -93,7 +93,7 @@ def _run_nodal(study, case_path: str, overrides: dict, comm, say) -> dict:
     del K, M
     t1 = time.perf_counter()
     say(f"  {os.path.basename(case_path)}: {case.analysis} on {model.n_dofs} DOFs")
-    result = runner(case.analysis)(model, progress=None)
+    result = runner(case.analysis)(model, progress=lambda msg: say(f"    {msg}"))
     t2 = time.perf_counter()
     final = result.final_interfaces()
     motions = {p: final[p]["u"] + final[p]["rot"] for p in study.points}

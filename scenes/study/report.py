@@ -48,15 +48,18 @@ def summarise(study, results: dict, *, wall_s: float, ranks: int) -> dict:
             entry["error_message"] = r.get("error")
             variants.append(entry)
             continue
-        errs, worst = {}, 0.0
+        errs, by_case = {}, {}
         for case, c in r["cases"].items():
             errs[case] = {}
+            by_case[case] = 0.0
             for p in study.points:
                 e = _errors(c["motions"][p], ref["cases"][case]["motions"][p])
                 errs[case][p] = e
-                worst = max([worst] + [x for x in (e["translation"], e["rotation"]) if x is not None])
+                by_case[case] = max([by_case[case]] + [x for x in (e["translation"], e["rotation"]) if x is not None])
         entry["errors"] = errs
-        entry["error"] = worst
+        entry["error_by_case"] = by_case            # the largest vector error of each case
+        entry["run_s_by_case"] = {case: float(c.get("run_s", np.nan)) for case, c in r["cases"].items()}
+        entry["error"] = max(by_case.values())      # ... and of all cases: the Pareto front's ordinate
         variants.append(entry)
     ok = [e for e in variants if e["status"] == "ok"]
     front = _pareto([(e["cost"].get("per_run_s", np.nan), e["error"], e["name"]) for e in ok])
@@ -127,6 +130,7 @@ def _markdown(summary: dict) -> str:
 
 
 def _pareto_plot(summary: dict, path: str) -> None:
+    """One panel per case: each variant's largest vector error in that case against its solve time there."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -134,38 +138,50 @@ def _pareto_plot(summary: dict, path: str) -> None:
     from matplotlib.ticker import NullFormatter
 
     ok = [e for e in summary["variants"] if e["status"] == "ok" and e["cost"].get("per_run_s", 0) > 0]
-    errs = [e["error"] for e in ok if e["error"] > 0]
-    # A variant with no error at all (the reference's own model) sits on a floor below the others, marked "exact".
-    floor = min(errs) / 10 if errs else 1e-16
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for e in ok:
-        y = e["error"] if e["error"] > 0 else floor
-        ax.scatter(e["cost"]["per_run_s"], y, color="tab:blue" if e["kind"] == "modal" else "tab:red",
-                   marker="o" if e["error"] > 0 else "v")
-        ax.annotate(e["name"] + ("" if e["error"] > 0 else " (exact)"), (e["cost"]["per_run_s"], y),
-                    textcoords="offset points", xytext=(4, 4), fontsize=8)
-    front = [e for n in summary["pareto_front"] for e in ok if e["name"] == n]
-    if len(front) > 1:
-        ax.plot([e["cost"]["per_run_s"] for e in front], [max(e["error"], floor) for e in front], "k--", lw=1,
-                label="Pareto front")
-        ax.legend(loc="best", fontsize=8)
-    if ok:
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        times = [e["cost"]["per_run_s"] for e in ok]
-        ax.set_xlim(min(times) / 3, max(times) * 3)
-        ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.scatter([], [], color="tab:red", label="nodal")
-    ax.scatter([], [], color="tab:blue", label="modal")
-    ax.legend(loc="best", fontsize=8)
-    ax.set_xlabel("per-run wall time [s] (all cases)")
-    ax.set_ylabel("largest vector error against the reference")
-    ax.set_title(summary["title"], fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
+    cases = summary["cases"]
+    fig, axes = plt.subplots(1, len(cases), figsize=(6.5 * len(cases), 4.8), squeeze=False)
+    for ax, case in zip(axes[0], cases):
+        pts = [(e["run_s_by_case"][case], e["error_by_case"][case], e) for e in ok if e["run_s_by_case"][case] > 0]
+        errs = [y for _, y, _ in pts if y > 0]
+        # A variant with no error at all (the reference's own model) sits on a floor below the others, "exact".
+        floor = min(errs) / 10 if errs else 1e-16
+        for k, (t, y, e) in enumerate(sorted(pts, key=lambda p: (p[1], p[0]))):
+            yy = y if y > 0 else floor
+            ax.scatter(t, yy, color="tab:blue" if e["kind"] == "modal" else "tab:red", marker="o" if y > 0 else "v")
+            # Labels alternate above and below their point, so that variants with nearly equal errors stay legible.
+            ax.annotate(e["name"] + ("" if y > 0 else " (exact)"), (t, yy), textcoords="offset points",
+                        xytext=(5, 5 if k % 2 == 0 else -11), fontsize=7)
+        front = [(t, max(y, floor)) for t, y, _ in _front_points(pts)]
+        if len(front) > 1:
+            ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
+        if pts:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            times = [t for t, _, _ in pts]
+            ax.set_xlim(min(times) / 3, max(times) * 3)
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.scatter([], [], color="tab:red", label="nodal")
+        ax.scatter([], [], color="tab:blue", label="modal")
+        ax.legend(loc="best", fontsize=7)
+        ax.set_xlabel("wall time of the solve [s]")
+        ax.set_ylabel("largest vector error against the reference")
+        ax.set_title(case, fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(summary["title"], fontsize=10)
     fig.tight_layout()
     with atomic_file(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
+
+
+def _front_points(pts):
+    """The (time, error, entry) points no other beats in both, by time."""
+    front, best = [], np.inf
+    for t, y, e in sorted(pts, key=lambda p: (p[0], p[1])):
+        if y < best:
+            front.append((t, y, e))
+            best = y
+    return front
 
 
 def write_reports(summary: dict, out_dir: str) -> None:

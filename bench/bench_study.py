@@ -1,6 +1,6 @@
 """A static study serially and with `--parallel variants` on 2 ranks, side by side in one run.
 
-    .venv/bin/python bench/bench_study.py [--study examples/studies/antiroll_bar_static.toml] [--only NAME ...]
+    .venv/bin/python bench/bench_study.py [--study scenes/library/studies/antiroll_bar_static.toml] [--only NAME ...]
                                           [-o out/bench/study]
 
 Target (the studies issue): on this 2-core machine the anti-roll bar's static study with
@@ -47,7 +47,7 @@ def run(study, out, ranks, only):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--study", default=os.path.join(ROOT, "examples", "studies", "antiroll_bar_static.toml"))
+    p.add_argument("--study", default=os.path.join(ROOT, "scenes", "library", "studies", "antiroll_bar_static.toml"))
     p.add_argument("--only", nargs="+", metavar="VARIANT", help="these variants only (a shorter run)")
     p.add_argument("-o", "--output", default=os.path.join(ROOT, "out", "bench", "study"))
     args = p.parse_args(argv)

@@ -4,7 +4,7 @@
 # that is killed or fails is simply resubmitted (`--only NAME`), and the collect step lists what is
 # missing. Submit from the repository, after `make setup`:
 #
-#   mpi_runs/study_slurm.sh examples/studies/antiroll_bar_static.toml /scratch/antiroll 4
+#   mpi_runs/study_slurm.sh antiroll_bar_static /scratch/antiroll 4     (a library study, or a study file)
 #
 # prints the three job ids. RANKS is the ranks of each step (default 1). SBATCH_OPTS (optional) is
 # passed to every sbatch (e.g. "--partition=short --time=02:00:00"). The steps are plain commands:

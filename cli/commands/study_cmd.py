@@ -18,7 +18,7 @@ def register(sub) -> None:
                                    "DIR/table.md, DIR/table.csv, DIR/pareto.png and DIR/summary.json. Each "
                                    "variant's result is kept in DIR/variants/: a rerun computes only what is "
                                    "missing or changed (docs/studies.md).")
-    p.add_argument("study", metavar="STUDY.toml")
+    p.add_argument("study", metavar="STUDY.toml", help="a study file or a library study name (antiroll_bar_static)")
     p.add_argument("-o", "--output", metavar="DIR", help="results folder (default: ./<study>)")
     p.add_argument("--only", nargs="+", metavar="VARIANT", help="run these variants only (the reference always)")
     p.add_argument("--parallel", choices=("none", "variants"), default="none",
@@ -37,13 +37,15 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """`nomo study`: the study run on COMM_WORLD; the table printed (or the JSON summary)."""
+    from scenes.library import resolve_study
     from scenes.study.report import table_rows
     from scenes.study.run import run_study
     from scenes.study.schema import load_study
 
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
-    study = load_study(args.study).only(args.only)         # every input checked before any work
+    path = resolve_study(args.study)
+    study = load_study(path).only(args.only)               # every input checked before any work
     if args.list:
         for v in study.variants:
             con.out(v.name)
@@ -52,7 +54,7 @@ def run(args) -> int:
         raise InputError("--reference-only runs the reference alone: drop --only / --collect")
     if args.reference_only:
         study = study.without_variants()
-    out = os.path.abspath(args.output or os.path.splitext(os.path.basename(args.study))[0])
+    out = os.path.abspath(args.output or os.path.splitext(os.path.basename(path))[0])
     if os.path.exists(out) and not os.path.isdir(out):
         raise InputError(f"-o {args.output}: exists and is not a folder; give a folder for the study's results")
     con.progress(f"{args.study}: reference + {len(study.variants)} variant(s), {len(study.cases)} case(s), "

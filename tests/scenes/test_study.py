@@ -267,9 +267,13 @@ fi
 echo $id
 """)
     fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    # `nomo` as this interpreter runs it (a venv's script, or none at all in a bare Debian root).
+    nomo = tmp_path / "bin" / "nomo"
+    nomo.write_text(f"#!/bin/sh\nexec {__import__('sys').executable} -m cli \"$@\"\n")
+    nomo.chmod(nomo.stat().st_mode | stat.S_IEXEC)
     env = _env()
     env["PATH"] = f"{fake.parent}{os.pathsep}{env['PATH']}"
-    env["NOMO"] = f"{os.path.dirname(os.path.abspath(__import__('sys').executable))}/nomo"
+    env["NOMO"] = str(nomo)
     out = tmp_path / "slurm-run"
     proc = subprocess.run(["bash", os.path.join(ROOT, "mpi_runs", "study_slurm.sh"), str(folder / "study.toml"),
                            str(out), "1"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)

@@ -26,22 +26,10 @@ from reduction.quality import reduced_response
 from reduction.reduce_body import reduce_body
 from reference.case import load_case
 from reference.model import with_case
+from tests.bar_inputs import BAR_MESH
 from tests.tolerances import EPS, SAFETY, gamma, solve_bound
 
-MESH = """
-[mesh]
-builder = "bar"
-params = { length = 0.4, width = 0.08, height = 0.05 }
-size = 0.025
-hex = true
-order = 1
-[materials]
-steel = "E=210e9,nu=0.3,rho=7850"
-[interfaces.root]
-surface = "end0"
-[interfaces.tip]
-surface = "end1"
-"""
+MESH = BAR_MESH
 BODY = 'title = "statics bar"\n' + MESH + '[modes]\neigen = 8\nfrm = ["tip"]\nomega0 = 0.0\n'
 F, MOMENT = np.array([30.0, 100.0, -50.0]), np.array([2.0, 0.0, 1.0])
 CASE = MESH + f"""

@@ -17,23 +17,11 @@ from mpi4py import MPI
 from core.errors import InputError
 from reduction.body_file import load_body_file
 from reduction.reduce_body import reduce_body
+from tests.bar_inputs import BAR, BAR_MESH
 from tests.reference.conditioning import bar_kappa
 from tests.tolerances import SAFETY, solve_bound
 
-MESH = """
-[mesh]
-builder = "bar"
-params = { length = 0.4, width = 0.08, height = 0.05 }
-size = 0.025
-hex = true
-order = 1
-[materials]
-steel = "E=210e9,nu=0.3,rho=7850"
-[interfaces.root]
-surface = "end0"
-[interfaces.tip]
-surface = "end1"
-"""
+MESH = BAR_MESH
 CASE = MESH + """
 [[supports]]
 interface = "root"
@@ -68,7 +56,7 @@ def test_the_selection_keeps_the_modes_the_symmetry_says(tmp_path):
     # |b φ_k q_k| / Σ_j |b φ_j q_j|; q_k = φ_kᵀ M u_s is zero by symmetry, and what is left comes from the
     # static solve's error (solve_bound(κ) of ‖u_s‖, κ of this bar in closed form) and the modes' own
     # symmetry error (1e-8 above): a y-bending mode's share is 0.1 or more.
-    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    kappa = bar_kappa(E=210e9, nu=0.3, **BAR)
     bound = SAFETY * solve_bound(kappa) + 1e-8
     others = {g: f for g, f in sel["factors"].items() if f is not None and g not in sel["kept"]}
     assert len(others) == 7 and max(others.values()) <= bound, (others, bound)

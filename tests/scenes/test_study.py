@@ -23,24 +23,12 @@ from mpi4py import MPI
 from core.errors import InputError
 from scenes.study.run import run_study, variant_path
 from scenes.study.schema import load_study
+from tests.bar_inputs import BAR, BAR_MESH
 from tests.conftest import run_nomo
 from tests.reference.conditioning import bar_kappa
 from tests.tolerances import SAFETY, solve_bound
 
-MESH = """
-[mesh]
-builder = "bar"
-params = { length = 0.4, width = 0.08, height = 0.05 }
-size = 0.025
-hex = true
-order = 1
-[materials]
-steel = "E=210e9,nu=0.3,rho=7850"
-[interfaces.root]
-surface = "end0"
-[interfaces.tip]
-surface = "end1"
-"""
+MESH = BAR_MESH
 CASE = MESH + """
 [[supports]]
 interface = "root"
@@ -99,7 +87,7 @@ def test_the_errors_are_the_known_ones(studied):
     assert a["error"] == 0.0 and all(x == 0.0 for x in a["errors"]["tipload.toml"]["tip"]["signed_percent"])
     # Static modes: the exact span, so only the solves' round-off is left: the nodal reference and the
     # static modes each come from a solve with the bar's κ (closed form), SAFETY for the projections.
-    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    kappa = bar_kappa(E=210e9, nu=0.3, **BAR)
     assert _variant(summary, "static modes")["error"] <= 2 * SAFETY * solve_bound(kappa)
     # Eigenmodes alone: a truncation error of tens of per cent (seen 32 %): a modelling quantity, bounded
     # below so that the table cannot report a truncated set as exact.
@@ -207,7 +195,7 @@ def test_variants_in_parallel_give_the_serial_table(tmp_path):
     assert parallel["ranks"] == 2 and parallel["parallel_variants"] == 2 and parallel["failed"] == []
     # The reference on 2 ranks against 1: the same solve in another summation order, each within
     # solve_bound(κ) of the exact one (κ of the bar in closed form); every variant's error moves by at most that.
-    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    kappa = bar_kappa(E=210e9, nu=0.3, **BAR)
     bound = 2 * solve_bound(kappa)
     for a, b in zip(serial["variants"], parallel["variants"]):
         assert a["name"] == b["name"] and a["status"] == b["status"] == "ok"
@@ -237,7 +225,7 @@ def test_the_batch_steps_give_the_whole_table(studied, tmp_path):
     assert collected["failed"] == [] and {"A", "static modes"} <= set(collected["pareto_front"])
     # The same computations in other processes (whose BLAS may run another number of threads, another
     # summation order): each error within the reference solve's round-off, as in the parallel test.
-    kappa = bar_kappa(E=210e9, nu=0.3, length=0.4, width=0.08, height=0.05, size=0.025)
+    kappa = bar_kappa(E=210e9, nu=0.3, **BAR)
     for a, b in zip(summary["variants"], collected["variants"]):
         assert a["name"] == b["name"] and b["from_earlier_run"]
         assert abs(a["error"] - b["error"]) <= 2 * solve_bound(kappa) * (1 + a["error"])

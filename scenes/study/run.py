@@ -137,7 +137,7 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
     reduced_now = not os.path.isfile(path)
     if reduced_now:
         say(f"  reducing {os.path.basename(variant.body)} ({len(variant.overrides)} override(s)) -> {path}")
-        red = reduce_body(bf, comm)
+        red = reduce_body(bf, comm, progress=lambda msg: say(f"    {msg}"))
         def write(data=red.data):
             os.makedirs(os.path.dirname(path), exist_ok=True)
             write_modal_data(path, data)

@@ -320,9 +320,9 @@ def _parse_select(src, t, eigen, carries, interfaces) -> SelectionSpec:
                              "static deformation of the supported body; give a case with supports")
         if not case.loads:
             raise InputError(f"{src}: {where}.cases names '{c}', which has no [[loads]]: it gives no load state")
-        for name in sorted({s.interface for s in case.supports} | {ld.interface for ld in case.loads}):
+        for name in sorted(case.acted_on):
             mine, theirs = interfaces.get(name), case.interfaces[name]
-            if mine is None or (mine.surface, mine.point) != (theirs.surface, theirs.point):
+            if not theirs.same_place(mine):
                 have = "is not defined here" if mine is None else (f"is surface '{mine.surface}', point "
                                                                    f"{mine.point} here")
                 raise InputError(f"{src}: {where}.cases: '{c}' supports or loads interface '{name}' (surface "

@@ -52,6 +52,10 @@ class InterfaceSpec:
     surface: str
     point: tuple[float, float, float] | None = None
 
+    def same_place(self, other: "InterfaceSpec | None") -> bool:
+        """Whether ``other`` (of another file) is the same patch and reference point, whatever its name."""
+        return other is not None and (self.surface, self.point) == (other.surface, other.point)
+
 
 @dataclass(frozen=True)
 class LoadSpec:
@@ -108,6 +112,11 @@ class Case:
     options: dict
     raw: dict = field(repr=False, default_factory=dict)
     prescribed: tuple[PrescribedSpec, ...] = ()
+
+    @property
+    def acted_on(self) -> set[str]:
+        """The interfaces the case's supports hold or its loads load."""
+        return {s.interface for s in self.supports} | {ld.interface for ld in self.loads}
 
 
 def _where(src, key):

@@ -135,7 +135,7 @@ def with_case(model: ReferenceModel, case: Case) -> ReferenceModel:
     name (the caller checks that the names mean the same surfaces and points). K and M are assembled
     on first use, with the case's Dirichlet supports. Collective.
     """
-    missing = sorted(({s.interface for s in case.supports} | {ld.interface for ld in case.loads}) - set(model.interfaces))
+    missing = sorted(case.acted_on - set(model.interfaces))
     if missing:
         raise InputError(f"{case.source}: names interface(s) {', '.join(missing)}, which the body does not define "
                          f"(interfaces: {', '.join(model.interfaces)})")

@@ -130,16 +130,32 @@ def _modes_label(r) -> str:
     return " + ".join(parts)
 
 
-def _file_text(path: str) -> str:
+def file_text(path: str) -> str:
+    """The text of an input file (for content hashes)."""
     with open(path, encoding="utf-8") as f:
         return f.read()
 
 
-def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
-    """The artifacts ``scene`` (with ``variant``'s mode sets) needs and which of them are in ``cache``."""
+def modal_data_key(bf, overrides: dict) -> tuple[str, str]:
+    """(mesh key, modal data key) of the reduction of body file ``bf`` with ``overrides`` applied.
+
+    The modal data key hashes what the reduction reads: the body file's text, the overrides, the
+    mesh key, the load cases of a participation selection, and the schema versions. The plan and
+    the studies key their caches by it.
+    """
     from meshes.registry import mesh_hash
     from reduction.modal_data import SCHEMA as MODAL_SCHEMA
 
+    mesh_key = mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0][:HASH_CHARS]
+    inputs = {"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
+              "body_file": bf.text, "overrides": overrides, "mesh": mesh_key}
+    if bf.recipe.select is not None:      # the load cases of a participation selection are inputs too
+        inputs["selection_cases"] = [file_text(p) for p in bf.recipe.select.cases]
+    return mesh_key, content_hash(inputs)
+
+
+def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
+    """The artifacts ``scene`` (with ``variant``'s mode sets) needs and which of them are in ``cache``."""
     sc = scene.with_variant(variant)
     cache = os.path.abspath(cache or default_cache(scene.source))
     out = []
@@ -155,12 +171,7 @@ def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None
         over.update(_effects.flags(eff))
         bf = _effects.requested_body_file(b.resolved_file, eff)
         requests = _effects.requests(eff, bf)
-        mesh_key = mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0][:HASH_CHARS]
-        inputs = {"schema": PLAN_SCHEMA, "modal_schema": MODAL_SCHEMA, "artifact": "modal_data",
-                  "body_file": bf.text, "overrides": over, "mesh": mesh_key}
-        if bf.recipe.select is not None:      # the load cases of a participation selection are inputs too
-            inputs["selection_cases"] = [_file_text(p) for p in bf.recipe.select.cases]
-        modal_key = content_hash(inputs)
+        mesh_key, modal_key = modal_data_key(bf, over)
         mesh_path = os.path.join(cache, f"{mesh_key}.msh")
         modal_path = os.path.join(cache, f"{modal_key}.h5")
         cmd = ["nomo", "reduce", os.path.relpath(b.body_file), "-o", os.path.relpath(modal_path)]

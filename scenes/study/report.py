@@ -19,10 +19,10 @@ import os
 import numpy as np
 
 from core.files import atomic_file
+from reference.components import COMPONENTS
 
-__all__ = ["summarise", "write_reports"]
+__all__ = ["pareto_front", "summarise", "table_rows", "write_reports"]
 
-COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
 UNITS = ("mm", "mm", "mm", "rad", "rad", "rad")
 SCALE = (1e3, 1e3, 1e3, 1.0, 1.0, 1.0)
 
@@ -62,7 +62,7 @@ def summarise(study, results: dict, *, wall_s: float, ranks: int) -> dict:
         entry["error"] = max(by_case.values())      # ... and of all cases: the Pareto front's ordinate
         variants.append(entry)
     ok = [e for e in variants if e["status"] == "ok"]
-    front = _pareto([(e["cost"].get("per_run_s", np.nan), e["error"], e["name"]) for e in ok])
+    front = [e["name"] for e in pareto_front(ok, lambda e: e["cost"].get("per_run_s", np.nan), lambda e: e["error"])]
     return {"schema": "nomo-study/1", "study": study.source, "title": study.title, "points": list(study.points),
             "cases": [os.path.basename(p) for p in study.cases], "ranks": ranks, "wall_s": wall_s,
             "reference": {"cases": ref["cases"], "cost": ref.get("cost", {})},
@@ -70,13 +70,17 @@ def summarise(study, results: dict, *, wall_s: float, ranks: int) -> dict:
             "failed": [e["name"] for e in variants if e["status"] != "ok"]}
 
 
-def _pareto(points) -> list[str]:
-    """Names of the points no other point beats in both time and error (smaller is better), by time."""
-    pts = sorted((t, e, n) for t, e, n in points if np.isfinite(t) and np.isfinite(e))
+def pareto_front(items, time, error) -> list:
+    """The items no other item beats in both ``time(item)`` and ``error(item)`` (smaller is better), by time.
+
+    Items whose time or error is not finite are left out.
+    """
+    pts = sorted((t, e, i) for i, (t, e) in enumerate((time(x), error(x)) for x in items)
+                 if np.isfinite(t) and np.isfinite(e))
     front, best = [], np.inf
-    for t, e, n in pts:
+    for t, e, i in pts:
         if e < best:
-            front.append(n)
+            front.append(items[i])
             best = e
     return front
 
@@ -151,7 +155,7 @@ def _pareto_plot(summary: dict, path: str) -> None:
             # Labels alternate above and below their point, so that variants with nearly equal errors stay legible.
             ax.annotate(e["name"] + ("" if y > 0 else " (exact)"), (t, yy), textcoords="offset points",
                         xytext=(5, 5 if k % 2 == 0 else -11), fontsize=7)
-        front = [(t, max(y, floor)) for t, y, _ in _front_points(pts)]
+        front = [(t, max(y, floor)) for t, y, _ in pareto_front(pts, lambda p: p[0], lambda p: p[1])]
         if len(front) > 1:
             ax.plot(*zip(*front), "k--", lw=1, label="Pareto front")
         if pts:
@@ -172,16 +176,6 @@ def _pareto_plot(summary: dict, path: str) -> None:
     with atomic_file(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
-
-
-def _front_points(pts):
-    """The (time, error, entry) points no other beats in both, by time."""
-    front, best = [], np.inf
-    for t, y, e in sorted(pts, key=lambda p: (p[0], p[1])):
-        if y < best:
-            front.append((t, y, e))
-            best = y
-    return front
 
 
 def write_reports(summary: dict, out_dir: str) -> None:

@@ -16,7 +16,6 @@ reduction for a modal one) and what is paid per run (each case's solve).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -28,11 +27,11 @@ import numpy as np
 from core.errors import InputError, NomoError
 from core.files import atomic_file
 from core.parallel import run_on_root
+from scenes.plan import content_hash, file_text, modal_data_key
 
 __all__ = ["RESULT_SCHEMA", "run_study", "variant_path"]
 
 RESULT_SCHEMA = "nomo-study-variant/1"
-COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
 
 
 def variant_path(out_dir: str, name: str) -> str:
@@ -41,17 +40,11 @@ def variant_path(out_dir: str, name: str) -> str:
     return os.path.join(out_dir, "variants", f"{slug}.json")
 
 
-def _text(path: str) -> str:
-    with open(path, encoding="utf-8") as f:
-        return f.read()
-
-
 def _hash(obj) -> str:
+    """Content hash of a variant's inputs (scenes.plan.content_hash), with the result and modal schemas."""
     from reduction.modal_data import SCHEMA as MODAL_SCHEMA
 
-    text = json.dumps({"result_schema": RESULT_SCHEMA, "modal_schema": MODAL_SCHEMA, **obj}, sort_keys=True,
-                      separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return content_hash({"result_schema": RESULT_SCHEMA, "modal_schema": MODAL_SCHEMA, **obj})
 
 
 def _cached(path: str, inputs_hash: str):
@@ -89,8 +82,7 @@ def _run_nodal(study, case_path: str, overrides: dict, comm, say) -> dict:
     case = load_case(case_path, overrides)
     t0 = time.perf_counter()
     model = build_model(case, comm)
-    K, M = model.K, model.M                  # assembled here: part of what is paid once
-    del K, M
+    model.K, model.M                         # assembled here (then cached): part of what is paid once
     t1 = time.perf_counter()
     say(f"  {os.path.basename(case_path)}: {case.analysis} on {model.n_dofs} DOFs")
     result = runner(case.analysis)(model, progress=lambda msg: say(f"    {msg}"))
@@ -120,7 +112,6 @@ def _nodal_variant(study, name: str, overrides: dict, comm, say) -> dict:
 # ------------------------------------------------------------------------------- modal
 def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
     """Reduce the body once (cached by content hash), then solve every case on the reduced body."""
-    from meshes.registry import mesh_hash
     from multibody.statics import modal_static
     from reduction.body_file import load_body_file
     from reduction.modal_data import read_modal_data, write_modal_data
@@ -128,11 +119,8 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
     from reference.case import load_case
 
     bf = load_body_file(variant.body, variant.overrides)
-    inputs = {"body_file": bf.text, "overrides": variant.overrides,
-              "mesh": mesh_hash(bf.case.mesh, where=f"{bf.source}: [mesh]")[0]}
-    if bf.recipe.select is not None:
-        inputs["selection_cases"] = [_text(p) for p in bf.recipe.select.cases]
-    path = os.path.join(out_dir, "cache", f"{_hash(inputs)}.h5")
+    # Keyed as the scene plan keys its modal data: the same body and overrides give the same file name.
+    path = os.path.join(out_dir, "cache", f"{modal_data_key(bf, variant.overrides)[1]}.h5")
     t0 = time.perf_counter()
     reduced_now = not os.path.isfile(path)
     if reduced_now:
@@ -178,7 +166,7 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     from scenes.study.report import summarise, write_reports
 
     say = progress or (lambda msg: None)
-    case_texts = {os.path.basename(p): _text(p) for p in study.cases}
+    case_texts = {os.path.basename(p): file_text(p) for p in study.cases}
     t_start = time.perf_counter()
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
     results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
@@ -216,7 +204,7 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
             inputs = {"kind": "nodal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides}
         else:
             inputs = {"kind": "modal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides,
-                      "body": _text(v.body)}
+                      "body": file_text(v.body)}
         h = _hash(inputs)
         stored = _cached(path, h)
         if stored is not None:

@@ -184,9 +184,9 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
                     raise InputError(f"{src}: {where}: case '{c}' holds '{s.interface}' by a Dirichlet support (every "
                                      "node of the patch), which a reduced body cannot represent; give that support "
                                      "kind = \"interface\" in the case (the patch's rigid fit) for a modal study")
-            for n in sorted({s.interface for s in case.supports} | {ld.interface for ld in case.loads} | set(points)):
+            for n in sorted(case.acted_on | set(points)):
                 mine, theirs = bf.case.interfaces.get(n), case.interfaces[n]
-                if mine is None or (mine.surface, mine.point) != (theirs.surface, theirs.point):
+                if not theirs.same_place(mine):
                     raise InputError(f"{src}: {where}: case '{c}' uses interface '{n}' (surface '{theirs.surface}'), "
                                      f"which body '{body}' "
                                      + ("does not define" if mine is None else f"defines as surface '{mine.surface}'")

@@ -10,25 +10,12 @@ import pytest
 from reduction.body_file import load_body_file
 from reduction.modal_data import read_modal_data
 from reduction.orthogonalise import CHECK_TOL
+from tests.bar_inputs import BAR_MESH
 from tests.conftest import ROOT, run_nomo, run_nomo_json
 from tests.meshes.roundoff import NODE
 from tests.tolerances import SAFETY, gamma
 
-BODY = """
-title = "cli test bar"
-[mesh]
-builder = "bar"
-params = { length = 0.4, width = 0.08, height = 0.05 }
-size = 0.025
-hex = true
-order = 1
-[materials]
-steel = "E=210e9,nu=0.3,rho=7850"
-[interfaces.root]
-surface = "end0"
-[interfaces.tip]
-surface = "end1"
-carries = "forces"
+BODY = '\ntitle = "cli test bar"' + BAR_MESH + """carries = "forces"
 [modes]
 eigen = 4
 frm = "all-interfaces"

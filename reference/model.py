@@ -132,14 +132,18 @@ def with_case(model: ReferenceModel, case: Case) -> ReferenceModel:
     """The body of ``model`` (its mesh, FE space and interfaces) under ``case``'s supports and loads.
 
     The case's own mesh is not used: its supports and loads are applied to ``model``'s interfaces by
-    name (the caller checks that the names mean the same surfaces and points). K and M are assembled
-    on first use, with the case's Dirichlet supports. Collective.
+    name (the caller checks that the names mean the same surfaces and points). K and M are shared
+    with ``model`` when neither has Dirichlet supports, else assembled on first use with the case's.
+    Collective.
     """
     missing = sorted(case.acted_on - set(model.interfaces))
     if missing:
         raise InputError(f"{case.source}: names interface(s) {', '.join(missing)}, which the body does not define "
                          f"(interfaces: {', '.join(model.interfaces)})")
-    return _supported(case, model.body, model.eb, model.interfaces)
+    out = _supported(case, model.body, model.eb, model.interfaces)
+    if not out.dirichlet and not model.dirichlet:
+        out._K, out._M = model._K, model._M     # no Dirichlet rows on either side: the same K and M, not assembled again
+    return out
 
 
 def _supported(case: Case, body: BodyMesh, eb: ElasticBody, interfaces: dict) -> ReferenceModel:

@@ -26,7 +26,19 @@ plus ``trigList`` (empty: no surface drawing), ``postProcessingModes`` ({}),
 ``infoList`` [m, n, 3, 4, 7, 7 + m] (Euler-parameter rigid node) and, ignored
 by Exudyn but there for building joints, ``interfaceNodes_<name>`` and
 ``interfaceWeights_<name>`` (the patch's node numbers into xRef and their
-area weights, as MarkerSuperElementRigid takes them) and ``nomoSchema``.
+area weights, as MarkerSuperElementRigid takes them), ``interfacePoint_<name>``
+(the interface's reference point in the body frame, where nomo puts the
+joint: MarkerSuperElementRigid's own point is Σ w_k xRef_k, so its
+``offset`` is the difference, 0 when the point is the patch centroid),
+``nomoFrame`` ("buckens" or "clamped") and ``nomoSchema``.
+
+Two things the file cannot say and docs/exudyn.md's recipe does: the other
+joint marker belongs at the interface point (an initial joint gap is closed
+by Exudyn's first step as an impact), and Exudyn's gravity on this object
+(``LoadMassProportional`` on ``MarkerBodyMass``, what
+``AddObjectFFRFreducedOrder(gravity=...)`` adds) takes the moment of the
+undeformed mass only: the moment (Φ_tᵀMΨ ζ) × g of the deformation is left
+out. That term is 0 for Buckens modes (Φ_tᵀMΨ = 0), not for clamped ones.
 Exudyn reads rows of Ψ for every marker node, so the export needs the full
 mode shapes (``mode_shapes = true`` in the body file). Exudyn's rigid-body
 node carries the rigid motion: a set with rigid-body modes is rejected.
@@ -89,10 +101,13 @@ def exudyn_fields(data: ModalData) -> dict:
         "mXRefTildePsi": np.array(data["/invariants/rotational_coupling"], dtype=float),
         "mXRefTildePsiTilde": np.array(data["/invariants/xref_tilde_m_psi_tilde"], dtype=float),
         "nomoSchema": SCHEMA,
+        "nomoFrame": str(data.attr("/", "frame", "buckens")),
     }
     for name in data.interfaces:
         fields[f"interfaceNodes_{name}"] = np.array(data[f"/interfaces/{name}/nodes"], dtype=np.int64)
         fields[f"interfaceWeights_{name}"] = np.array(data[f"/interfaces/{name}/weights"], dtype=float)
+        fields[f"interfacePoint_{name}"] = np.asarray(data.attr(f"/interfaces/{name}", "point"),
+                                                      dtype=float).reshape(3)
     return fields
 
 

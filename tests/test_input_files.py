@@ -1,7 +1,7 @@
 """Every example and library input file parses and validates, and does so without the heavy stack.
 
-Case files (examples/reference/), body files (examples/bodies/, bench/cases/), scene files
-(scenes/library/) and study files (scenes/library/studies/) are read by the same parsers the commands use, in a fresh interpreter in which
+Case files (examples/reference/), body files (examples/bodies/, bench/cases/, examples/exudyn/), scene files
+(scenes/library/, examples/exudyn/) and study files (scenes/library/studies/) are read by the same parsers the commands use, in a fresh interpreter in which
 importing PETSc, SLEPc, DOLFINx, UFL, basix or FFCx raises (gmsh, which checks mesh builder
 parameters, is allowed): a user can check an input file on a machine (or a login node) that lacks
 them, and a parser that grows such an import fails here. A file under bench/cases/ is a case file
@@ -55,8 +55,8 @@ def _files() -> dict:
     bench = g("bench/cases/*.toml")
     is_case = {p: tomllib.load(open(p, "rb")).get("analysis") is not None for p in bench}
     return {"cases": g("examples/reference/*.toml") + [p for p in bench if is_case[p]],
-            "bodies": g("examples/bodies/*.toml") + [p for p in bench if not is_case[p]],
-            "scenes": g("scenes/library/*.toml"), "studies": g("scenes/library/studies/*.toml")}
+            "bodies": g("examples/bodies/*.toml", "examples/exudyn/soft_bar.toml") + [p for p in bench if not is_case[p]],
+            "scenes": g("scenes/library/*.toml", "examples/exudyn/*_pendulum.toml"), "studies": g("scenes/library/studies/*.toml")}
 
 
 def test_every_input_file_parses_without_petsc_or_dolfinx():

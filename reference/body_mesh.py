@@ -106,6 +106,11 @@ def read_msh(path: str, comm, required_surfaces=(), check: bool = True) -> BodyM
             raise MeshError(f"mesh file '{path}' could not be read by gmsh: {exc}") from None
         if not gmsh.model.mesh.getNodes()[0].size:
             raise MeshError(f"mesh file '{path}' holds no mesh nodes (is it a geometry-only file?)")
+        dims = sorted({int(d) for d, _ in gmsh.model.getEntities() if len(gmsh.model.mesh.getElementTypes(d))})
+        if 3 not in dims:
+            raise MeshError(f"mesh file '{path}' holds only {max(dims, default=0)}D elements (a surface or line "
+                            "mesh): a body is meshed with solid (3D) elements; mesh the solid, e.g. `nomo mesh "
+                            "import PART.step --size H -o PART.msh`, or gmsh's 3D mesh (gmsh -3)")
 
     return from_gmsh_model(comm, build, source=path, required_surfaces=required_surfaces, check=check)
 

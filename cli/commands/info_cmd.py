@@ -15,6 +15,8 @@ def register(sub) -> None:
     p = sub.add_parser("info", help="what a file holds; --system: the libraries in use")
     p.add_argument("file", nargs="?", metavar="FILE")
     p.add_argument("--system", action="store_true", help="BLAS, DOLFINx, PETSc, SLEPc and MPI in use")
+    p.add_argument("--scale", type=float, default=1.0, help="CAD files: factor on the coordinates after the "
+                                                              "declared unit is converted to m (default 1)")
     add_material_argument(p)
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(run=run)
@@ -38,11 +40,17 @@ def run(args) -> int:
         info = mesh_info(args.file, parse_materials(args.material))
         con.json(info) if args.json else con.out(format_mesh_info(info))
         return 0
+    from meshes.cad import cad_info, format_cad_info, is_cad_file
+
+    if is_cad_file(args.file):
+        info = cad_info(args.file, args.scale)
+        con.json(info) if args.json else con.out(format_cad_info(info))
+        return 0
     if args.file.endswith(".h5"):
         info = modal_info(args.file)
         con.json(info) if args.json else con.out(format_modal_info(info))
         return 0
-    raise InputError(f"'{args.file}': nomo info reads .msh meshes and .h5 modal data files (got '{os.path.splitext(args.file)[1] or 'no extension'}')")
+    raise InputError(f"'{args.file}': nomo info reads .msh meshes, .h5 modal data files and CAD parts (.step .stp .iges .igs .brep) (got '{os.path.splitext(args.file)[1] or 'no extension'}')")
 
 
 def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:

@@ -22,6 +22,11 @@ class BodyMesh:
 
     volumes:  physical volume name -> cell tag value (names are material names)
     surfaces: physical surface name -> facet tag value (interface patches)
+    curves:   physical curve name -> its line elements as node coordinates (k, p, 3), p = 2 or 3 nodes
+              (end nodes first, gmsh's order), m: edges for supports, read on rank 0 and given to all ranks
+    points:   physical point name -> node coordinates (k, 3), m
+    group_nodes: physical surface, curve or point name -> the coordinates (k, 3) of its mesh nodes (m),
+              for telling whether supports hold the body before any assembly
     """
 
     mesh: object
@@ -32,6 +37,9 @@ class BodyMesh:
     source: str = ""
     report: object = None  # meshes.checks.MeshReport from rank 0
     meta: dict = field(default_factory=dict)
+    curves: dict = field(default_factory=dict)
+    points: dict = field(default_factory=dict)
+    group_nodes: dict = field(default_factory=dict)
 
     @property
     def comm(self):
@@ -63,6 +71,34 @@ def _physical_names(gmsh) -> tuple[dict[str, int], dict[str, int]]:
     return volumes, surfaces
 
 
+def _lower_groups(gmsh) -> tuple[dict, dict, dict]:
+    """(curves, points, group_nodes) of the physical groups of dimension 0, 1 and 2 (see BodyMesh)."""
+    curves, points, nodes = {}, {}, {}
+    where = None                                   # node tag -> row of all_xyz, built for the first curve
+    for dim, tag in gmsh.model.getPhysicalGroups():
+        if dim > 2:
+            continue
+        name = gmsh.model.getPhysicalName(dim, tag) or f"{('point', 'curve', 'surface')[dim]}_{tag}"
+        _, xyz = gmsh.model.mesh.getNodesForPhysicalGroup(dim, tag)
+        xyz = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        nodes[name] = xyz
+        if dim == 0:
+            points[name] = xyz
+        elif dim == 1:
+            if where is None:
+                all_tags, all_xyz, _ = gmsh.model.mesh.getNodes()
+                all_xyz = np.asarray(all_xyz, dtype=float).reshape(-1, 3)
+                where = np.full(int(np.max(all_tags)) + 1, -1, dtype=np.int64)
+                where[np.asarray(all_tags, dtype=np.int64)] = np.arange(len(all_tags))
+            segs = []
+            for ent in gmsh.model.getEntitiesForPhysicalGroup(dim, tag):
+                for etype, _, enodes in zip(*gmsh.model.mesh.getElements(dim, int(ent))):
+                    k = gmsh.model.mesh.getElementProperties(etype)[3]
+                    segs.append(all_xyz[where[np.asarray(enodes, dtype=np.int64)]].reshape(-1, k, 3))
+            curves[name] = np.concatenate(segs) if segs else np.zeros((0, 2, 3))
+    return curves, points, nodes
+
+
 def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: bool = True) -> BodyMesh:
     """Build or open a gmsh model on rank 0 with ``build(gmsh)`` and distribute it.
 
@@ -81,16 +117,18 @@ def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: 
                 from meshes.checks import check_model
 
                 report = check_model(required_surfaces=tuple(required_surfaces))
-            return _physical_names(gmsh) + (report,)
+            return _physical_names(gmsh) + (report,) + _lower_groups(gmsh)
 
-        volumes, surfaces, report = run_on_root(comm, root_work, error_type=MeshError)  # every rank raises
+        volumes, surfaces, report, curves, points, group_nodes = run_on_root(comm, root_work,
+                                                                             error_type=MeshError)  # every rank raises
         import gmsh as _g
 
         mesh, cell_tags, facet_tags = dfx.model_to_mesh(_g.model if comm.rank == 0 else None, comm, 0, gdim=3)
     mesh.name = os.path.basename(source) or "body"
     tdim = mesh.topology.dim
     dfx.create_connectivity(mesh, tdim - 1, tdim)
-    return BodyMesh(mesh, cell_tags, facet_tags, volumes, surfaces, source=source, report=report)
+    return BodyMesh(mesh, cell_tags, facet_tags, volumes, surfaces, source=source, report=report, curves=curves,
+                    points=points, group_nodes=group_nodes)
 
 
 def read_msh(path: str, comm, required_surfaces=(), check: bool = True) -> BodyMesh:

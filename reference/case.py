@@ -116,7 +116,7 @@ class Case:
     @property
     def acted_on(self) -> set[str]:
         """The interfaces the case's supports hold or its loads load."""
-        return {s.interface for s in self.supports} | {ld.interface for ld in self.loads}
+        return {s.interface for s in self.supports if s.on == "interface"} | {ld.interface for ld in self.loads}
 
 
 def _where(src, key):
@@ -209,14 +209,23 @@ def parse_case(raw: dict, source: str = "case") -> Case:
     supports = []
     for i, s in enumerate(raw.get("supports") or []):
         where = f"supports[{i}]"
-        _known(src, s, ("interface", "components", "kind"), where)
-        name = s.get("interface")
-        if name not in interfaces:
+        _known(src, s, ("interface", "surface", "curve", "point", "components", "kind"), where)
+        given = [k for k in ("interface", "surface", "curve", "point") if k in s]
+        if len(given) != 1:
+            raise InputError(f"{src}: {where}: give exactly one of interface = NAME (an interface's patch), or surface, "
+                             f"curve or point = NAME (a physical group of the mesh, held node by node); got "
+                             f"{', '.join(given) or 'none'}")
+        on = given[0]
+        name = s[on]
+        if not isinstance(name, str) or not name:
+            raise InputError(f"{src}: {where} {on} = {name!r}: give the name as a string")
+        if on == "interface" and name not in interfaces:
             raise InputError(f"{src}: {where} interface = {name!r} is not defined (interfaces: {', '.join(interfaces) or 'none'}); "
                              "add it under [interfaces]")
-        comps = s.get("components", list(COMPONENTS) if s.get("kind", "interface") == "interface" else ["ux", "uy", "uz"])
+        kind = s.get("kind", "interface" if on == "interface" else "dirichlet")
+        comps = s.get("components", list(COMPONENTS) if kind == "interface" else ["ux", "uy", "uz"])
         try:
-            supports.append(Support(name, tuple(comps), s.get("kind", "interface")))
+            supports.append(Support(name, tuple(comps), kind, on))
         except InputError as exc:
             raise InputError(f"{src}: {where}: {exc}") from None
 

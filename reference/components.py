@@ -26,13 +26,24 @@ def skew(v) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Support:
-    """A support of interface ``interface``: components fixed, and how."""
+    """A support of interface ``interface``: components fixed, and how.
+
+    on: "interface" (default: ``interface`` names an interface) or "surface", "curve", "point": then
+    ``interface`` names a physical group of the mesh and the support is Dirichlet on its nodes.
+    """
 
     interface: str
     components: tuple[str, ...] = COMPONENTS
     kind: str = "interface"  # or "dirichlet"
+    on: str = "interface"
 
     def __post_init__(self):
+        if self.on not in ("interface", "surface", "curve", "point"):
+            raise InputError(f"support of '{self.interface}': on = '{self.on}' must be interface, surface, curve or point")
+        if self.on != "interface" and self.kind != "dirichlet":
+            raise InputError(f"support of {self.on} '{self.interface}': a support on a physical {self.on} fixes the "
+                             "displacements of its nodes (kind = \"dirichlet\"); a rigid-fit support needs an "
+                             "interface (interface = NAME)")
         if self.kind not in ("interface", "dirichlet"):
             raise InputError(f"support of '{self.interface}': kind = '{self.kind}' must be 'interface' "
                              "(constraints on the patch's rigid fit Bᵀu) or 'dirichlet' (the whole patch)")

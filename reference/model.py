@@ -18,7 +18,7 @@ from reference.body_mesh import BodyMesh, from_gmsh_model, read_msh
 from reference.case import Case
 from reference.elasticity import ElasticBody, assemble_mass, assemble_stiffness, assign_materials, elastic_body
 from reference.interfaces import Interface, interface
-from reference.supports import check_no_mechanism, clamp_components
+from reference.supports import check_no_mechanism, clamp_components, clamp_group
 
 
 def load_body_mesh(case: Case, comm) -> BodyMesh:
@@ -146,12 +146,33 @@ def with_case(model: ReferenceModel, case: Case) -> ReferenceModel:
     return out
 
 
+def _group_nodes(case: Case, body: BodyMesh) -> dict:
+    """The node coordinates of the physical groups the case's supports name; InputError for a missing one."""
+    out = {}
+    for s in case.supports:
+        if s.on == "interface":
+            continue
+        have = body.surfaces if s.on == "surface" else (body.curves if s.on == "curve" else body.points)
+        if s.interface not in have or s.interface not in body.group_nodes:
+            raise InputError(f"{case.source}: [[supports]] {s.on} = '{s.interface}': the mesh has no physical {s.on} "
+                             f"of that name (physical {s.on}s: {', '.join(sorted(have)) or 'none'})")
+        out[s.interface] = body.group_nodes[s.interface]
+    return out
+
+
 def _supported(case: Case, body: BodyMesh, eb: ElasticBody, interfaces: dict) -> ReferenceModel:
     """The model of ``case``'s supports (Dirichlet rows, interface constraint columns) on a built body."""
     if case.supports:
-        check_no_mechanism(case.supports, {n: i.point for n, i in interfaces.items()}, source=case.source)
+        check_no_mechanism(case.supports, {n: i.point for n, i in interfaces.items()}, source=case.source,
+                           group_nodes=_group_nodes(case, body))
     dirichlet, constraint_vecs = [], []
     for s in case.supports:
+        if s.on != "interface":
+            try:
+                dirichlet.extend(clamp_group(eb.V, body, s.on, s.interface, s.components))
+            except InputError as exc:
+                raise InputError(f"{case.source}: {exc}") from None
+            continue
         iface = interfaces[s.interface]
         if s.kind == "dirichlet":
             dirichlet.extend(clamp_components(eb.V, body, iface.surface, s.components))

@@ -1,0 +1,108 @@
+"""Supports by component on physical curves (edges) and points: a simply supported plate against Navier.
+
+A square aluminium plate a × a × h (a = 0.5 m, h = 5 mm, a/h = 100) rests on the four edges of its
+bottom face (uy = 0 on the physical curve `edges`), held in its plane by two corner points (ux, uz at
+one, uz at the next: statically determinate), under a uniform pressure q on its top face. Kirchhoff's
+centre deflection is Navier's double series, w = 16 q a⁴/(π⁶ D) Σ_{m,n odd} (−1)^((m+n)/2−1) /
+(m n (m² + n²)²), D = E h³ / 12(1 − ν²), summed here to m, n < 400 (the terms fall as 1/(m n)⁵: the
+remainder is below 1e-10 of the sum).
+
+Tolerance: the issue's 1 %. What separates the solid from Kirchhoff's plate, each relative to w:
+transverse shear (Mindlin's term, Σ of the Marcus moment over κGh: 5.4e-4 at a/h = 100), the
+through-thickness stresses (O((h/a)²)), and the support itself: an edge of the bottom face held is a
+line support of a solid, whose reaction concentrates near the line and adds a local deflection of
+relative size O(h/a · log(h/size)) — measured 0.39 % with 20 and 0.56 % with 30 elements across
+(the log), against 1.4 % at a/h = 50, so the thin plate is what makes 1 % a statement about
+the supports and not about the idealisation. Q2 hexahedra in 2 layers carry the bending exactly through
+the thickness (their displacement is quadratic in y).
+"""
+from __future__ import annotations
+
+import math
+
+import gmsh
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from core.errors import InputError
+from meshes.gmsh_tools import add_physical, entities_in_box
+from meshes.options import MeshOptions
+from meshes.primitives import build_plate
+from meshes.session import gmsh_session
+from reference.analyses.linear_static import solve
+from reference.case import parse_case
+from reference.model import build_model
+
+A, H, N = 0.5, 0.005, 20
+E, NU = 70e9, 0.33                      # aluminium, reference/materials.py
+FORCE = 250.0                           # N on the top face: q = FORCE / A² = 1000 Pa
+
+
+def navier_centre(q, a, h, E, nu, terms=400):
+    D = E * h ** 3 / (12 * (1 - nu ** 2))
+    s = sum((-1) ** ((m + n) // 2 - 1) / (m * n * (m * m + n * n) ** 2)
+            for m in range(1, terms, 2) for n in range(1, terms, 2))
+    return 16 * q * a ** 4 / (math.pi ** 6 * D) * s
+
+
+@pytest.fixture(scope="module")
+def plate_msh(tmp_path_factory):
+    path = tmp_path_factory.mktemp("plate") / "plate.msh"
+    with gmsh_session(verbosity=0):
+        build_plate(MeshOptions(hex=True, layers=2, size=A / N, order=2), length=A, width=A, height=H,
+                    material="aluminium")
+        add_physical(1, entities_in_box(1, (-1, -1e-9, -1), (2, 1e-9, 2)), "edges")      # the 4 edges of y = 0
+        add_physical(0, entities_in_box(0, (-1e-9, -1e-9, -1e-9), (1e-9, 1e-9, 1e-9)), "c0")
+        add_physical(0, entities_in_box(0, (A - 1e-9, -1e-9, -1e-9), (A + 1e-9, 1e-9, 1e-9)), "c1")
+        gmsh.option.setNumber("Mesh.SaveAll", 0)
+        gmsh.write(str(path))
+    return str(path)
+
+
+def _case(msh, supports, source):
+    return parse_case({"title": "plate", "mesh": {"file": msh}, "element": {"degree": 2},
+                       "interfaces": {"top": {"surface": "side_y1"}}, "supports": supports,
+                       "loads": [{"interface": "top", "force": [0.0, -FORCE, 0.0]}],
+                       "analysis": {"type": "linear_static"}}, source=source)
+
+
+SIMPLY_SUPPORTED = [{"curve": "edges", "components": ["uy"]}, {"point": "c0", "components": ["ux", "uz"]},
+                    {"point": "c1", "components": ["uz"]}]
+
+
+def test_simply_supported_plate_matches_navier(plate_msh, tmp_path):
+    model = build_model(_case(plate_msh, SIMPLY_SUPPORTED, str(tmp_path / "plate.toml")), MPI.COMM_WORLD)
+    assert len(model.dirichlet) == 4 and not model.constraint_vecs
+    u, _ = solve(model)
+    X = model.eb.owned_node_coordinates()
+    U = u.getArray(readonly=True).reshape(-1, 3)
+    centre = np.argmin(np.linalg.norm(X - [A / 2, H / 2, A / 2], axis=1))
+    assert np.linalg.norm(X[centre] - [A / 2, H / 2, A / 2]) < 1e-12      # a node of the mid-plane's centre
+    w = -U[centre, 1]
+    ref = navier_centre(FORCE / A ** 2, A, H, E, NU)
+    assert w == pytest.approx(ref, rel=0.01), (w, ref, w / ref - 1)
+    # the edges are held in uy only: every node of the bottom edges has uy = 0 exactly, and the edge's
+    # other displacements are free (the plate's edges draw in as it bends)
+    bottom_edge = (X[:, 1] < 1e-12) & ((X[:, 0] < 1e-12) | (X[:, 0] > A - 1e-12))
+    assert bottom_edge.sum() > 2 * N
+    assert np.all(U[bottom_edge, 1] == 0.0)
+    assert np.abs(U[bottom_edge, 0]).max() > 1e-3 * w
+
+
+def test_edges_alone_leave_the_in_plane_motions_free(plate_msh, tmp_path):
+    with pytest.raises(InputError, match="the supports leave a mechanism \\(3 free rigid-body motion"):
+        build_model(_case(plate_msh, SIMPLY_SUPPORTED[:1], str(tmp_path / "p.toml")), MPI.COMM_WORLD)
+
+
+def test_group_support_errors(plate_msh, tmp_path):
+    src = str(tmp_path / "p.toml")
+    with pytest.raises(InputError, match="no physical curve of that name \\(physical curves: edges\\)"):
+        build_model(_case(plate_msh, [{"curve": "rim", "components": ["uy"]}] + SIMPLY_SUPPORTED[1:], src),
+                    MPI.COMM_WORLD)
+    with pytest.raises(InputError, match="give exactly one of interface = NAME"):
+        _case(plate_msh, [{"curve": "edges", "point": "c0"}], src)
+    with pytest.raises(InputError, match="fixes the displacements of its nodes"):
+        _case(plate_msh, [{"curve": "edges", "kind": "interface"}], src)
+    with pytest.raises(InputError, match="components \\['rx'\\]"):
+        _case(plate_msh, [{"point": "c0", "components": ["rx"]}], src)

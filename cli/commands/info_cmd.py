@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
 from mpi4py import MPI
 
 from cli.commands.common import add_material_argument, parse_materials
@@ -80,10 +81,21 @@ def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
         "volumes": {name: {"tag": tag, "volume_m3": vm[name][0], "mass_kg": vm[name][1],
                            "material": mats[name]} for name, tag in body.volumes.items()},
         "surfaces": {name: {"tag": tag, "area_m2": areas[name]} for name, tag in body.surfaces.items()},
+        "curves": {name: {"nodes": int(len(body.group_nodes.get(name, ()))), "elements": int(len(seg)),
+                          "length_m": float(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum()) if len(seg) and
+                          seg.shape[1] == 2 else _curved_length(seg)} for name, seg in body.curves.items()},
+        "points": {name: {"positions_m": np.asarray(xyz).tolist()} for name, xyz in body.points.items()},
         "mass_kg": sum(v[1] for v in vm.values()),
         "quality": {"measure": rep.quality_measure, "worst": rep.worst_quality},
         "dolfinx": dfx.VERSION,
     }
+
+
+def _curved_length(seg) -> float:
+    """Length of 3-node line elements (end, end, middle) as the two chords through the middle node."""
+    if not len(seg):
+        return 0.0
+    return float(np.linalg.norm(seg[:, 2] - seg[:, 0], axis=1).sum() + np.linalg.norm(seg[:, 1] - seg[:, 2], axis=1).sum())
 
 
 def format_mesh_info(info: dict) -> str:
@@ -101,6 +113,15 @@ def format_mesh_info(info: dict) -> str:
     lines.append("physical surfaces (interface patches):")
     for name, s in info["surfaces"].items():
         lines.append(f"  {name:<20} tag {s['tag']:<4} {s['area_m2']:.6e} m^2")
+    if info.get("curves"):
+        lines.append("physical curves (edges, for supports):")
+        for name, c in info["curves"].items():
+            lines.append(f"  {name:<20} {c['elements']} line elements, {c['nodes']} nodes, length {c['length_m']:.6g} m")
+    if info.get("points"):
+        lines.append("physical points (for supports):")
+        for name, p in info["points"].items():
+            lines.append(f"  {name:<20} " + ", ".join("(" + ", ".join(f"{v:.6g}" for v in x) + ")"
+                                                  for x in p["positions_m"]) + " m")
     lines.append(f"mass: {info['mass_kg']:.6g} kg")
     lines.append(f"quality: worst {info['quality']['measure']} = {info['quality']['worst']:.4g}")
     return "\n".join(lines)

@@ -20,6 +20,9 @@ def register(sub) -> None:
     add_material_argument(p)
     p.add_argument("--fix", action="append", default=[], metavar="SURFACE",
                    help="clamp this surface patch (all DOFs on it fixed; repeatable)")
+    p.add_argument("--support", action="append", default=[], metavar="GROUP[:COMPONENTS]",
+                   help="hold components of every node of a physical surface, curve or point, e.g. "
+                        "--support edges:uy or --support corner:ux,uz (default all three; repeatable)")
     p.add_argument("--degree", type=int, default=2, help="displacement element degree, 1 or 2 (default 2)")
     p.add_argument("--n", type=int, default=10, help="number of (elastic) modes (default 10)")
     p.add_argument("-o", "--output", metavar="OUT.xdmf",
@@ -42,7 +45,33 @@ def validate(args) -> dict:
     out = args.output or os.path.splitext(args.mesh)[0] + "-modes.xdmf"
     if not out.endswith(".xdmf"):
         raise InputError(f"-o {out}: mode shapes are written as XDMF; give a name ending in .xdmf")
-    return {"materials": parse_materials(args.material), "output": out}
+    supports = []
+    for item in args.support:
+        name, _, comps = item.partition(":")
+        comps = tuple(c.strip() for c in comps.split(",")) if comps.strip() else ("ux", "uy", "uz")
+        bad = [c for c in comps if c not in ("ux", "uy", "uz")]
+        if not name or bad:
+            raise InputError(f"--support {item}: give GROUP[:COMPONENTS] with components from ux, uy, uz, e.g. "
+                             "--support edges:uy")
+        supports.append((name, comps))
+    return {"materials": parse_materials(args.material), "output": out, "supports": supports}
+
+
+def resolve_supports(body, given, mesh: str) -> list:
+    """(name, components) pairs -> Support values on the body's physical surface, curve or point of that name."""
+    from reference.components import Support
+
+    out = []
+    for name, comps in given:
+        on = next((k for k, have in (("surface", body.surfaces), ("curve", body.curves), ("point", body.points))
+                   if name in have), None)
+        if on is None:
+            raise InputError(f"--support {name}: mesh '{mesh}' has no physical surface, curve or point '{name}' "
+                             f"(surfaces: {', '.join(sorted(body.surfaces)) or 'none'}; curves: "
+                             f"{', '.join(sorted(body.curves)) or 'none'}; points: "
+                             f"{', '.join(sorted(body.points)) or 'none'})")
+        out.append(Support(name, comps, "dirichlet", on))
+    return out
 
 
 def run(args) -> int:
@@ -62,9 +91,10 @@ def run(args) -> int:
             raise InputError(f"--fix {name}: mesh '{args.mesh}' has no surface '{name}' "
                              f"(surfaces: {', '.join(sorted(body.surfaces)) or 'none'})")
     con.progress(f"assembling and solving for {args.n} modes (degree {args.degree}, "
-                 f"{'fixed at ' + ', '.join(args.fix) if args.fix else 'free-free'})")
+                 f"{'fixed at ' + ', '.join(args.fix + args.support) if args.fix or args.support else 'free-free'})")
+    supports = resolve_supports(body, checked["supports"], args.mesh)
     ma = modal_analysis(body, n=args.n, degree=args.degree, materials=checked["materials"],
-                        fix=args.fix, progress=con.progress)
+                        fix=args.fix, supports=supports, progress=con.progress)
     out = checked["output"]
     stem = os.path.splitext(out)[0]
     con.progress(f"writing mode shapes to {out}")
@@ -76,7 +106,7 @@ def run(args) -> int:
         "mesh": args.mesh,
         "cell_type": body.report.cell_type if body.report else None,
         "degree": args.degree,
-        "fixed": list(args.fix),
+        "fixed": list(ma.fixed),
         "frequencies_hz": [float(f) for f in freqs],
         "n_dofs": ma.body.n_dofs,
         "ranks": comm.size,
@@ -85,13 +115,13 @@ def run(args) -> int:
         "modes_file": out,
         "wall_s": con.elapsed(),
     }
-    if not args.fix:
+    if not ma.fixed:
         summary["rigid_modes"] = ma.rigid_modes
     if args.json:
         con.json(summary)
     else:
         con.out(f"{args.mesh}: {ma.body.n_dofs} DOFs, degree {args.degree}, "
-                + (f"fixed at {', '.join(args.fix)}" if args.fix else f"free-free ({ma.rigid_modes} rigid-body modes deflated)"))
+                + (f"fixed at {', '.join(ma.fixed)}" if ma.fixed else f"free-free ({ma.rigid_modes} rigid-body modes deflated)"))
         con.out(" mode   frequency [Hz]")
         for i, f in enumerate(freqs):
             con.out(f" {i + 1:4d}   {f:14.6g}")

@@ -106,3 +106,19 @@ def test_group_support_errors(plate_msh, tmp_path):
         _case(plate_msh, [{"curve": "edges", "kind": "interface"}], src)
     with pytest.raises(InputError, match="components \\['rx'\\]"):
         _case(plate_msh, [{"point": "c0", "components": ["rx"]}], src)
+
+
+def test_nomo_modes_with_supports_gives_the_simply_supported_plate_frequency(plate_msh, tmp_path):
+    """`nomo modes --support`: the (1, 1) mode of the same plate, ω = 2π²/a² √(D/ρh) (Kirchhoff).
+
+    Rotary inertia and shear lower it by O(π²(h/a)²) = 1e-3 of it at a/h = 100; the line supports (above)
+    by less than their 0.4 % on the static deflection, which enters ω as its square root: 1 % holds.
+    """
+    from tests.conftest import run_nomo_json
+
+    s = run_nomo_json(["modes", plate_msh, "--support", "edges:uy", "--support", "c0:ux,uz", "--support", "c1:uz",
+                       "--n", "1", "-o", tmp_path / "modes.xdmf", "--quiet"])
+    assert s["fixed"] == ["edges:uy", "c0:ux,uz", "c1:uz"]
+    D = E * H ** 3 / (12 * (1 - NU ** 2))
+    f11 = 2 * math.pi ** 2 / A ** 2 * math.sqrt(D / (2700.0 * H)) / (2 * math.pi)
+    assert s["frequencies_hz"][0] == pytest.approx(f11, rel=0.01)

@@ -12,9 +12,10 @@ file names (docs/cad.md).
 Units: STEP and IGES coordinates are converted from the length unit the file
 declares to metres (gmsh's ``Geometry.OCCTargetUnit = "M"``, always set: the
 setting lives in OpenCASCADE for the whole process); BREP files declare none
-and are read as metres. ``scale`` then multiplies every coordinate: gmsh
-itself writes a model's numbers into STEP under a millimetre label, so a part
-exported from an SI model in gmsh reads back with ``scale = 1000``.
+and are read as metres. ``scale`` then multiplies every coordinate (a file
+whose numbers are metres under a millimetre label, as gmsh writes a model
+when ``Geometry.OCCTargetUnit`` was not set to "M", reads back with
+``scale = 1000``).
 
 Everything that can be checked before meshing is (missing file, extension,
 size, order, group syntax, a group id the file does not have, a file with no
@@ -89,7 +90,7 @@ def check_cad_inputs(path: str, size: float | None = None, order: int = 2, scale
         raise InputError(f"CAD file '{path}' does not exist")
     if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
         raise InputError(f"--scale {scale}: a positive factor on the coordinates in m (default 1; 1000 for a "
-                         "STEP file that gmsh wrote from a model in metres)")
+                         "file whose metres are labelled millimetres)")
     if size is not None and not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0):
         raise InputError(f"--size {size}: the element size must be a positive length in m, e.g. --size 0.01")
     if order not in (1, 2):

@@ -16,6 +16,7 @@ ap.add_argument("-o", "--output", default=os.path.join(os.path.dirname(os.path.a
 out = ap.parse_args().output
 gmsh.initialize([], False)
 gmsh.option.setNumber("General.Terminal", 0)
+gmsh.option.setString("Geometry.OCCTargetUnit", "MM")   # the numbers below are mm (the unit is process-global)
 occ = gmsh.model.occ
 base = occ.addBox(0, 0, 0, 80, 40, 6)
 web = occ.addBox(74, 0, 0, 6, 40, 66)

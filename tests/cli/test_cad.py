@@ -85,9 +85,10 @@ def test_a_built_in_body_through_step_keeps_its_frequencies(tmp_path):
     step = tmp_path / "bar.step"
     with gmsh_session(verbosity=0):
         gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")   # the model is in m (the unit is process-global)
         build_bar(MeshOptions(size=SIZE))
         gmsh.write(str(step))
-    info = json.loads(run_nomo(["info", step, "--scale", "1000", "--json"]).stdout)
+    info = json.loads(run_nomo(["info", step, "--json"]).stdout)
     ends = {}
     for s in info["surfaces"]:
         z = s["centroid_m"][2]
@@ -96,7 +97,7 @@ def test_a_built_in_body_through_step_keeps_its_frequencies(tmp_path):
         elif abs(z - 1.0) < 1e-6:
             ends["end1"] = s["id"]
     assert set(ends) == {"end0", "end1"}, info["surfaces"]
-    run_nomo(["mesh", "import", step, "--scale", "1000", "--size", SIZE, "--group", f"end0={ends['end0']}",
+    run_nomo(["mesh", "import", step, "--size", SIZE, "--group", f"end0={ends['end0']}",
               "--group", f"end1={ends['end1']}", "-o", tmp_path / "bar.msh"])
     (tmp_path / "builder.toml").write_text(BAR.format(which="builder", materials="",
                                                       mesh=f'builder = "bar"\nsize = {SIZE}'))

@@ -22,11 +22,15 @@ OCC_TOL = 2e-7                  # m, twice OpenCASCADE's Precision::Confusion
 
 @pytest.fixture(scope="module")
 def bar_step(tmp_path_factory):
-    """The bar builder's box exported to STEP by gmsh (numbers in m, labelled mm as gmsh writes them: read
-    with scale 1000)."""
+    """The bar builder's box exported to STEP by gmsh, the model's numbers declared metres.
+
+    gmsh writes STEP through OpenCASCADE, whose length unit is global to the process: without
+    Geometry.OCCTargetUnit = "M" a model's numbers land in the file under a millimetre label.
+    """
     path = tmp_path_factory.mktemp("cad") / "bar.step"
     with gmsh_session(verbosity=0):
         gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
         build_bar(MeshOptions(size=0.02), length=L, width=W, height=H)
         gmsh.write(str(path))
     return str(path)
@@ -37,7 +41,7 @@ def _by_centroid(rows, point):
 
 
 def test_info_lists_the_faces_with_areas_and_centroids(bar_step):
-    info = cad_info(bar_step, scale=1000.0)
+    info = cad_info(bar_step)
     assert len(info["volumes"]) == 1 and len(info["surfaces"]) == 6
     assert len(info["curves"]) == 12 and len(info["points"]) == 8
     assert info["volumes"][0]["volume_m3"] == pytest.approx(W * H * L, abs=OCC_TOL * 2 * (W * H + H * L + W * L))
@@ -55,24 +59,25 @@ def test_info_lists_the_faces_with_areas_and_centroids(bar_step):
     assert corner["centroid_m"] == pytest.approx([W, H, L], abs=OCC_TOL)
 
 
-def test_the_declared_millimetres_are_converted_to_metres(bar_step):
-    # gmsh labels its STEP numbers millimetres: read by the label, the bar is 1000 times smaller (both
-    # readings are the same OpenCASCADE shape, scaled: equal to round-off relative to the size)
-    m, file = cad_info(bar_step, scale=1000.0), cad_info(bar_step)
-    assert file["volumes"][0]["volume_m3"] == pytest.approx(m["volumes"][0]["volume_m3"] * 1e-9, rel=1e-12)
-    assert file["bounding_box_m"][5] == pytest.approx(L * 1e-3, abs=OCC_TOL)
+def test_the_declared_unit_is_converted_to_metres_and_scale_applies_after(bar_step):
+    # gmsh wrote the metres as millimetre numbers under a millimetre label; read back in metres
+    assert "SI_UNIT(.MILLI.,.METRE.)" in open(bar_step).read()
+    m, milli = cad_info(bar_step), cad_info(bar_step, scale=1e-3)
+    assert m["bounding_box_m"][5] == pytest.approx(L, abs=OCC_TOL)
+    # the same OpenCASCADE shape, scaled: equal to round-off relative to the size
+    assert milli["volumes"][0]["volume_m3"] == pytest.approx(m["volumes"][0]["volume_m3"] * 1e-9, rel=1e-12)
     # the OpenCASCADE unit is set on every read (it is global to the process): a third read is as the first
-    assert cad_info(bar_step, scale=1000.0)["volumes"] == m["volumes"]
+    assert cad_info(bar_step)["volumes"] == m["volumes"]
 
 
 def test_import_writes_named_surfaces_curves_and_points(bar_step, tmp_path):
-    info = cad_info(bar_step, scale=1000.0)
+    info = cad_info(bar_step)
     end0 = _by_centroid(info["surfaces"], (W / 2, H / 2, 0))["id"]
     edge = _by_centroid(info["curves"], (0, 0, L / 2))["id"]
     corner = _by_centroid(info["points"], (0, 0, 0))["id"]
     groups = parse_groups([f"root={end0}"]) + parse_groups([f"edge={edge}"], 1) + parse_groups([f"corner={corner}"], 0)
     out = tmp_path / "bar.msh"
-    report = write_cad_mesh(bar_step, out, 0.02, 2, groups, scale=1000.0)
+    report = write_cad_mesh(bar_step, out, 0.02, 2, groups)
     assert report.cell_type == "tetrahedron" and report.order == 2
     assert set(report.volumes) == {"solid"} and set(report.surfaces) == {"root"}
     with gmsh_session(verbosity=0):
@@ -89,9 +94,9 @@ def test_import_writes_named_surfaces_curves_and_points(bar_step, tmp_path):
 def test_errors_name_the_input_before_any_meshing(bar_step, tmp_path):
     out = tmp_path / "x.msh"
     with pytest.raises(InputError, match=r"group 'root': surface id\(s\) 99 do not exist .*surface ids: 1-6"):
-        write_cad_mesh(bar_step, out, 0.02, 2, parse_groups(["root=99"]), scale=1000.0)
+        write_cad_mesh(bar_step, out, 0.02, 2, parse_groups(["root=99"]))
     with pytest.raises(InputError, match="curve id"):
-        write_cad_mesh(bar_step, out, 0.02, 2, parse_groups(["e=77"], 1), scale=1000.0)
+        write_cad_mesh(bar_step, out, 0.02, 2, parse_groups(["e=77"], 1))
     with pytest.raises(InputError, match="give NAME=SURFACE_IDS"):
         parse_groups(["root"])
     with pytest.raises(InputError, match="whole numbers"):
@@ -99,7 +104,7 @@ def test_errors_name_the_input_before_any_meshing(bar_step, tmp_path):
     with pytest.raises(InputError, match="--scale"):
         cad_info(bar_step, scale=0.0)
     with pytest.raises(InputError, match="--size"):
-        write_cad_mesh(bar_step, out, -1.0, 2, [], scale=1000.0)
+        write_cad_mesh(bar_step, out, -1.0, 2, [])
     with pytest.raises(InputError, match="does not exist"):
         cad_info(str(tmp_path / "none.step"))
     with pytest.raises(InputError, match="expected one of"):

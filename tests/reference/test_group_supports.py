@@ -122,3 +122,29 @@ def test_nomo_modes_with_supports_gives_the_simply_supported_plate_frequency(pla
     D = E * H ** 3 / (12 * (1 - NU ** 2))
     f11 = 2 * math.pi ** 2 / A ** 2 * math.sqrt(D / (2700.0 * H)) / (2 * math.pi)
     assert s["frequencies_hz"][0] == pytest.approx(f11, rel=0.01)
+
+
+@pytest.mark.mpi
+@pytest.mark.roundoff
+def test_group_supports_give_the_same_frequencies_on_two_ranks(plate_msh, tmp_path):
+    """The curve and point supports are found rank by rank (owned and ghost DOFs): the same discrete problem.
+
+    As tests/reduction/test_bar_frequencies.py: each eigenvalue within eig_bound(ω_max², ω²) of the exact
+    discrete one (ω_max² of the free plate bounds the supported one's), a frequency half of that, twice
+    for two runs; a support missing on one rank's part of an edge moves the frequencies by far more.
+    """
+    from reference.body_mesh import read_msh
+    from reference.elasticity import assemble_mass, assemble_stiffness, elastic_body
+    from tests.conftest import run_nomo_json
+    from tests.reduction.scales import omega_max_sq
+    from tests.tolerances import eig_bound
+
+    args = ["modes", plate_msh, "--support", "edges:uy", "--support", "c0:ux,uz", "--support", "c1:uz", "--n", "2",
+            "--quiet"]
+    one = run_nomo_json(args + ["-o", tmp_path / "one.xdmf"])
+    two = run_nomo_json(args + ["-o", tmp_path / "two.xdmf"], ranks=2)
+    assert two["ranks"] == 2 and two["n_dofs"] == one["n_dofs"]
+    f1, f2 = np.array(one["frequencies_hz"]), np.array(two["frequencies_hz"])
+    eb = elastic_body(read_msh(plate_msh, MPI.COMM_WORLD), degree=2)
+    bound = eig_bound(omega_max_sq(assemble_stiffness(eb), assemble_mass(eb)), (2 * math.pi * f1) ** 2)
+    assert np.all(np.abs(f2 / f1 - 1) <= bound), (np.abs(f2 / f1 - 1), bound)

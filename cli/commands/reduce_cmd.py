@@ -100,5 +100,8 @@ def run(args) -> int:
     con.out(f"mass {s['mass_kg']:.6g} kg; frame coupling (cosines) translational {fc['translational']:.1e}, "
             f"rotational {fc['rotational']:.1e}")
     con.out(f"modal data: {out}" + (f"; Exudyn: {args.exudyn}" if args.exudyn else ""))
+    if args.exudyn and s["frame"] == "clamped":
+        con.out("note: clamped-frame modes: Exudyn's gravity load leaves out the moment of the deformation "
+                "(Φ_tᵀMΨ ≠ 0); docs/exudyn.md's recipe adds it")
     con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s")
     return 0

@@ -25,3 +25,10 @@ class NumericalError(NomoError, RuntimeError):
 
 class ConvergenceError(NumericalError):
     """An iterative solver (eigen, Newton) stopped before converging."""
+
+
+class NumericalWarning(UserWarning):
+    """A result that holds but is poorly conditioned or near a limit (resonance, buckling, locking).
+
+    The message says what was measured and the fix; the computation goes on.
+    """

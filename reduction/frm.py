@@ -16,6 +16,9 @@
   exactly (reference.algebra.constrained.ConstrainedSystem on K − ω₀²M).
 * ω₀ = 0: static modes (supported) or inertia-relief modes (free), see
   reduction.static_modes.
+* ω₀ at or within 0.1 % of an eigenfrequency (K − ω₀²M singular, every frm turning
+  into that eigenmode): reduction.resonance moves ω₀ 1 % below it with a warning, or keeps
+  it (``at_resonance="keep"``) and reports the amplification; provenance "frm"/"resonance".
 
 The modes come out unnormalised (m per N, or per N·m), frequencies nan:
 orthogonalise gives them their ω̄.
@@ -31,6 +34,7 @@ from core.errors import InputError
 from reduction.block_solve import DEFAULT_METHOD
 from reduction.eigenmodes import eigenmodes
 from reduction.modeset import ModeSet
+from reduction.resonance import resonance_guard
 from reduction.static_modes import _check_loads, constrained_block_solve, inertia_relief_modes, static_modes
 from reference.algebra.constrained import ConstrainedSystem
 
@@ -52,7 +56,7 @@ def excitation_hz(omega0, first_hz: float | None) -> float:
 def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, omega0="half-first",
                              first_hz: float | None = None, coords=None, constraints=(),
                              method: str = DEFAULT_METHOD, options: dict | None = None, prefix: str = "nomo_frm_",
-                             progress=None) -> ModeSet:
+                             eigen_hz=None, at_resonance: str = "move", progress=None) -> ModeSet:
     """Frequency-response modes (kind "frm") for the unit loads [(name, Vec)].
 
     free:        the body is unsupported (K, M without supports; needs ``coords`` for ω₀ = 0 or for
@@ -62,6 +66,9 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
     first_hz:    ω₁/2π if known (skips an eigen solve).
     constraints: interface supports of a supported body (Vecs c_i, c_iᵀφ = 0).
     method:      "matsolve" (one block solve) or "loop" (reduction.block_solve).
+    eigen_hz:    the body's lowest eigenfrequencies (Hz) where known, for the resonance check
+                 (reduction.resonance; without them, or above them, an inertia count does it).
+    at_resonance: "move" (ω₀ moved 1 % below an eigenfrequency it meets, with a warning) or "keep".
     Provenance "frm": omega0_hz, rule, first_hz, n_loads, factorisations, eigen_solves (for ω₁),
     negative_pivots (the inertia count of the factor, when MUMPS reports it).
     """
@@ -78,6 +85,8 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
                            progress=progress)
         first_hz = float(first.frequencies_hz[0])
         eigen_solves = 1
+    if first_hz is not None and eigen_hz is None:
+        eigen_hz = [first_hz]          # the lowest elastic one: all a shift below it needs
     f0 = excitation_hz(omega0, first_hz)
     rule = "half-first" if isinstance(omega0, str) else "given"
     if f0 == 0.0:
@@ -85,6 +94,8 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
                  if free else
                  static_modes(K, loads, constraints=constraints, method=method, options=options, progress=progress))
         return modes
+    f0, resonance = resonance_guard(K, M, f0, eigen_hz=eigen_hz, constraints=constraints,
+                                    at_resonance=at_resonance, options=options, progress=progress)
     w2 = (2.0 * math.pi * f0) ** 2
     if progress:
         progress(f"frm: {len(vecs)} unit loads at ω₀/2π = {f0:.4g} Hz ({rule}), one factorisation")
@@ -101,6 +112,6 @@ def frequency_response_modes(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, o
         A.destroy()
     prov = {"frm": {"omega0_hz": f0, "rule": rule, "first_hz": first_hz, "n_loads": len(vecs),
                     "n_constraints": len(constraints), "factorisations": nfact, "eigen_solves": eigen_solves,
-                    "block_method": method, "negative_pivots": negative}}
+                    "block_method": method, "negative_pivots": negative, "resonance": resonance}}
     return ModeSet(U, ("frm",) * len(U), np.full(len(U), np.nan), tuple(f"frm {n} at {f0:.4g} Hz" for n in names),
                    "none", prov)

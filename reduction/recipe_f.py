@@ -108,10 +108,13 @@ def recipe_f(K, M, loads, omega_a_hz: float, *, free: bool = True, coords=None, 
     say(steps[-1].line())
 
     fr = frequency_response_modes(K, M, loads, free=free, omega0=omega0, first_hz=first_hz, coords=coords,
-                                  constraints=constraints, options=options, progress=progress)
+                                  constraints=constraints, options=options, eigen_hz=f_el, progress=progress)
     pf = fr.provenance.get("frm", fr.provenance.get("static", fr.provenance.get("inertia_relief", {})))
+    moved = (pf.get("resonance") or {}).get("moves", 0)
     steps.append(Step("frequency-response modes", {"count": len(fr), "kind": fr.kinds[0],
                                                    "omega0_hz": pf.get("omega0_hz", 0.0),
+                                                   **({"omega0_requested_hz": pf["resonance"]["requested_hz"],
+                                                       "resonant_hz": pf["resonance"]["resonant_hz"]} if moved else {}),
                                                    "factorisations": pf.get("factorisations")}))
     say(steps[-1].line())
 

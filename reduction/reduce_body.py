@@ -157,8 +157,9 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
         first = None
         if r.omega0 == "half-first":
             first = float(modes.of_kind("eigen").frequencies_hz[0])
+        known = modes.of_kind("eigen").frequencies_hz if modes is not None and "eigen" in modes.kinds else None
         frm = frequency_response_modes(K, M, loads, free=not clamped, omega0=r.omega0, first_hz=first,
-                                       coords=coords, constraints=constraints, progress=say)
+                                       coords=coords, constraints=constraints, eigen_hz=known, progress=say)
         modes = frm if modes is None else modes.concat(frm)
         timings["frm"] = time.perf_counter() - t
         t = time.perf_counter()

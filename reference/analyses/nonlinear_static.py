@@ -250,8 +250,8 @@ def run(model: ReferenceModel, progress=None) -> AnalysisResult:
                     note = f" after {cuts - 1} step cut(s), Δλ = {abs(dlam):.3g}" if cuts > 1 else ""
                     raise ConvergenceError(
                         f"nonlinear static did not converge at load step {k}/{n_steps} (λ = {trial:.6g}{note}): "
-                        f"{exc.reason}; residual history {format_history(exc.history)}; last converged load "
-                        f"factor λ = {lam:.6g} of {lam_end:g} ({len(factors)} converged step(s)). "
+                        f"{exc.reason}; last converged load factor λ = {lam:.6g} of {lam_end:g} "
+                        f"({len(factors)} converged step(s)); residual history {format_history(exc.history)}. "
                         f"Try more steps (--set analysis.steps={2 * n_steps}) or more step cuts "
                         f"(--set analysis.max_step_cuts={max_cuts + 4})") from None
                 say(f"load step {k}/{n_steps}: Newton failed at λ = {trial:.4g} ({exc.reason}); "

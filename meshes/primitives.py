@@ -46,6 +46,9 @@ PLATE_DEFAULTS = {"length": 1.0, "width": 1.0, "height": 0.01, "material": "stee
 # The registry reads DEFAULTS per builder; this module holds two builders.
 DEFAULTS = {"bar": BAR_DEFAULTS, "plate": PLATE_DEFAULTS}
 
+# Enlargement of OCC bounding boxes, m (shape tolerance 1e-7, up to ~1e-6 after transformations).
+OCC_BOX_TOLERANCE = 1e-6
+
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -134,7 +137,17 @@ def _tag_and_generate(options: MeshOptions, volumes: list[int], *,
         "side_y0": ((0, 0, 0), (width, 0, length)),
         "side_y1": ((0, height, 0), hi),
     }
-    tol = 1e-3 * min(hi)  # OCC enlarges bounding boxes by ~1e-7 m; well below any face spacing
+    # The faces are found by bounding box. OCC enlarges every bounding box by its shape tolerance
+    # (~1e-7 m, more after a rotation), so the search tolerance must exceed that: 1e-3 of the smallest
+    # dimension alone is 1e-7 m for a 0.1 mm plate, which found no face ("group 'end0' would be empty").
+    # It must also stay below half the smallest face spacing, or a face would be found on the opposite side.
+    tol = max(1e-3 * min(hi), OCC_BOX_TOLERANCE)
+    if not tol < 0.5 * min(hi):
+        smallest = ("width", "height", "length")[hi.index(min(hi))]
+        raise InputError(f"{'plate' if gmsh.model.getCurrent() == 'plate' else 'bar'}: `{smallest}` "
+                         f"= {min(hi):.3g} m is below what gmsh's geometry kernel resolves (its bounding boxes are "
+                         f"enlarged by about {OCC_BOX_TOLERANCE:.0e} m, so the faces cannot be told apart); give "
+                         f"`{smallest}` >= {2 * OCC_BOX_TOLERANCE:.0e} m, or model the body in mm")
     for name in INTERFACES:
         lo, up = faces[name]
         add_physical(2, entities_in_box(2, lo, up, tol), name)

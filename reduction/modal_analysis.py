@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.errors import MeshError
+from core.errors import MeshError, NumericalError
 from reduction.eigen import RIGID_FREQUENCY_HZ, EigenResult, solve_eigen
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
 from reference.body_mesh import BodyMesh
@@ -70,7 +70,13 @@ def modal_analysis(body: BodyMesh, *, n: int = 10, degree: int = 2, materials=No
                 f"(max residual {res.max():.2e}, tol {NULL_SPACE_TOL:.0e}); is the mesh valid?"
             )
     t2 = time.perf_counter()
-    result = solve_eigen(K, M, n, deflation=deflation, options=options, progress=progress)
+    try:
+        result = solve_eigen(K, M, n, deflation=deflation, options=options, progress=progress)
+    except NumericalError as exc:
+        if eb.thin is None or not eb.thin.findings:
+            raise
+        # The mesh check found why (reference.thin_body): say so with the solver's measurement.
+        raise NumericalError(f"{exc} — likely cause: {eb.thin.hint}") from None
     timings["eigen"] = time.perf_counter() - t2
     rigid = None
     low = result.frequencies_hz < RIGID_FREQUENCY_HZ

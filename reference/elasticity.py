@@ -16,6 +16,7 @@ from core.errors import InputError
 from reference import dolfinx_compat as dfx
 from reference.body_mesh import BodyMesh
 from reference.materials import LIBRARY, Material, material
+from reference.thin_body import warn_thin_body
 
 
 def assign_materials(body: BodyMesh, override: str | Material | dict | None = None) -> dict[str, Material]:
@@ -58,6 +59,7 @@ class ElasticBody:
     lam: object
     mu: object
     rho: object
+    thin: object = None        # reference.thin_body.ThinBodyReport: the a-priori locking/flat-cell check
 
     @property
     def mesh(self):
@@ -107,7 +109,7 @@ def elastic_body(body: BodyMesh, degree: int = 2, materials=None) -> ElasticBody
         rho.x.array[dofs] = mats[name].rho
     for f in (lam, mu, rho):
         f.x.scatter_forward()
-    return ElasticBody(body, V, mats, lam, mu, rho)
+    return ElasticBody(body, V, mats, lam, mu, rho, warn_thin_body(V, degree))
 
 
 def epsilon(u):

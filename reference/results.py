@@ -9,6 +9,9 @@ File layout (schema ``nomo-reference/1``):
     /steps/time or /steps/load_factor   (n_steps,) what the steps are
     /extra/<key>           analysis-specific arrays (buckling factors, Newton iterations, energy ...)
 
+A transient that failed part way is written too (:class:`IncompleteAnalysis`): its steps end at
+the last converged one, and the summary says ``complete = false`` with the failure's message.
+
 Only rank 0 writes; interface histories are global numbers.
 """
 from __future__ import annotations
@@ -17,6 +20,8 @@ import json
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from core.errors import ConvergenceError
 
 SCHEMA = "nomo-reference/1"
 
@@ -40,6 +45,18 @@ class AnalysisResult:
     def final_interfaces(self) -> dict:
         """{interface: {"u": [m], "rot": [rad]}} at the last step."""
         return {name: {"u": h[-1, :3].tolist(), "rot": h[-1, 3:].tolist()} for name, h in self.histories.items()}
+
+
+class IncompleteAnalysis(ConvergenceError):
+    """An analysis that failed part way; ``result`` holds what it computed up to the failure.
+
+    Its summary has ``complete = false``, ``failure`` (the message) and the last good step, so a
+    result file written from it says it is incomplete.
+    """
+
+    def __init__(self, message: str, result: AnalysisResult):
+        super().__init__(message)
+        self.result = result
 
 
 def write_results(path: str, result: AnalysisResult, meta: dict) -> None:

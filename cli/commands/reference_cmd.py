@@ -8,7 +8,7 @@ import sys
 from mpi4py import MPI
 
 from core.console import Console
-from core.errors import InputError
+from core.errors import InputError, NumericalError
 from core.input_checks import parse_overrides
 
 
@@ -33,7 +33,7 @@ def run(args) -> int:
     from reference.case import load_case
     from reference.dolfinx_compat import versions
     from reference.model import build_model
-    from reference.results import write_results
+    from reference.results import IncompleteAnalysis, write_results
 
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
@@ -44,7 +44,12 @@ def run(args) -> int:
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
     model.output_path = out
-    result = runner(case.analysis)(model, progress=con.progress)
+    failed = None
+    try:
+        result = runner(case.analysis)(model, progress=con.progress)
+    except IncompleteAnalysis as exc:
+        # A transient that failed part way: write what it computed (marked incomplete), then fail.
+        failed, result = exc, exc.result
     summary = {
         "case": args.case,
         "analysis": case.analysis,
@@ -61,6 +66,9 @@ def run(args) -> int:
         if comm.rank == 0:
             write_results(tmp, result, meta)
     summary["output"] = out
+    if failed is not None:
+        raise NumericalError(f"{failed} Written to {out} (summary: complete = false, t_last = "
+                             f"{result.summary.get('t_last')} s).")
     if args.json:
         con.json(summary)
     else:

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from core.errors import ConvergenceError
 from reference.analyses.transient.options import Settings, parse_options
 from reference.analyses.transient.recorder import Recorder
 from reference.analyses.transient.stepper import Stepper
 from reference.analyses.transient.system import TransientSystem
 from reference.model import ReferenceModel
 from reference.prescribed_motion import check_linear
-from reference.results import AnalysisResult
+from reference.results import AnalysisResult, IncompleteAnalysis
 
 
 def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v0: PETSc.Vec | None = None,
@@ -23,8 +24,9 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
     right-hand side is exactly zero (at rest and unloaded) or the state is static.
     extra_loads: [(callable t -> scale, Vec of nodal forces in N)], dead loads added to the
     case's (e.g. a modal force M φ sin Ωt in a test).
-    A step that does not converge raises :class:`core.errors.ConvergenceError` (the step, its
-    residual history and the fix); nothing is written then, no result and no fields.
+    A step that does not converge raises :class:`reference.results.IncompleteAnalysis` (a
+    ConvergenceError naming the step, its residual history, the scheme's ρ∞ and Δt and the fix)
+    whose ``result`` holds the history up to the last converged step, marked incomplete.
     """
     say = progress or (lambda msg: None)
     case = model.case
@@ -40,14 +42,26 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
     recorder = Recorder(model, sys, s)
     recorder.start(stepper.u, stepper.v)
     every = max(1, int(round(s.n_steps / 20)))
+    given = u0 is not None or v0 is not None
     for n in range(s.n_steps):
-        iterations = stepper.advance(n)
+        try:
+            iterations = stepper.advance(n)
+        except ConvergenceError as exc:
+            # Keep what was computed: the history up to the last good step, marked incomplete.
+            partial = recorder.result(stepper, given=given, upto=n, failure=str(exc))
+            recorder.destroy()
+            stepper.destroy()
+            sys.destroy()
+            raise IncompleteAnalysis(f"{exc} The history up to t = {s.times[n]:.6g} s ({n} of {s.n_steps} steps) "
+                                     "is kept, marked incomplete (summary complete = false).", partial) from None
         recorder.record(n + 1, stepper, iterations)
         stepper.accept()
         if (n + 1) % every == 0 or n + 1 == s.n_steps:
             extra_msg = f", Newton {iterations} it, {stepper.factorizations} factorisations" if s.nonlinear else ""
             say(f"time {stepper.times[n + 1]:.4g}/{s.t_end:.4g} s, step {n + 1}/{s.n_steps}{extra_msg}")
-    result = recorder.result(stepper, given=u0 is not None or v0 is not None)
+    for w in recorder.warnings:
+        say("warning: " + w)
+    result = recorder.result(stepper, given=given)
     recorder.destroy()
     stepper.destroy()
     sys.destroy()

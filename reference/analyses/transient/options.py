@@ -199,3 +199,21 @@ def rayleigh_from_ratio(zeta: float, f1: float, f2: float) -> tuple[float, float
     w1, w2 = 2.0 * math.pi * f1, 2.0 * math.pi * f2
     return 2.0 * zeta * w1 * w2 / (w1 + w2), 2.0 * zeta / (w1 + w2)
 
+
+def scheme_words(s: Settings) -> str:
+    """'generalised-α, ρ∞ = 0.9, Δt = 0.02 s' (or Newmark's γ, β): what an instability message names."""
+    sc = s.scheme
+    if sc.rho_inf is not None:
+        return f"generalised-α, ρ∞ = {sc.rho_inf:g}, Δt = {s.dt:g} s"
+    return f"Newmark γ = {sc.gamma:g}, β = {sc.beta:g} (no high-frequency dissipation), Δt = {s.dt:g} s"
+
+
+def stability_fix(s: Settings) -> str:
+    """The fix to name for a nonlinear transient that oscillates or fails."""
+    if s.scheme.rho_inf is not None and s.scheme.rho_inf > 0.5:
+        return (f"lower rho_inf (--set analysis.rho_inf=0.5: more dissipation of the unresolved high frequencies) "
+                f"or dt (--set analysis.dt={s.dt / 2:g})")
+    if s.scheme.rho_inf is None:
+        return ("use method = \"generalized-alpha\" with rho_inf = 0.5 (it dissipates the unresolved high "
+                f"frequencies), or a smaller dt (--set analysis.dt={s.dt / 2:g})")
+    return f"use a smaller dt (--set analysis.dt={s.dt / 2:g})"

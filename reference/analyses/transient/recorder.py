@@ -3,22 +3,38 @@
 Per step: the interface motions (Bᵀu, or the finite rigid fit when nonlinear), the energies
 (kinetic, strain, external work and damping dissipation by the trapezoidal rule), the Newton
 iterations, and u, v at the field steps. At the end: the fields as XDMF (one staged write, so
-the .xdmf/.h5 pair appears whole), the summary and the :class:`AnalysisResult`. Nothing is
-written before the last step: a run that fails leaves no file.
+the .xdmf/.h5 pair appears whole), the summary and the :class:`AnalysisResult`. A run that fails
+at step n returns the history of steps 0 … n − 1 instead, marked incomplete (``upto``), so that
+minutes of history are not lost with it.
+
+Nonlinear runs also watch for the step-to-step (period-2Δt) oscillation that precedes the
+known failure of generalised-α on nonlinear rotating problems (energy is not conserved by the
+scheme there; the oscillation grows until Newton cannot follow): with a_n the acceleration,
+
+    o_n = ‖a_{n+1} − 2a_n + a_{n−1}‖ / (‖a_{n+1}‖ + 2‖a_n‖ + ‖a_{n−1}‖)
+
+is 1 for a pure alternation and O((ωΔt)²/4) for resolved motion. ``OSCILLATION_STEPS``
+consecutive steps above ``OSCILLATION_LIMIT`` give one NumericalWarning naming t, ρ∞ and Δt
+(``oscillation`` in the summary: the time it was first seen, or None).
 """
 from __future__ import annotations
 
 import os
+import warnings
 
 import numpy as np
 from petsc4py import PETSc
 
+from core.errors import NumericalWarning
 from reference import dolfinx_compat as dfx
-from reference.analyses.transient.options import Settings
+from reference.analyses.transient.options import Settings, scheme_words, stability_fix
 from reference.analyses.transient.stepper import Stepper
 from reference.analyses.transient.system import TransientSystem
 from reference.model import ReferenceModel
 from reference.results import AnalysisResult
+
+OSCILLATION_LIMIT = 0.25
+OSCILLATION_STEPS = 10
 
 
 class InterfaceMotions:
@@ -55,6 +71,13 @@ class Recorder:
         self.field_steps = set(s.field_steps)
         self.snapshots = []
         self.damped = bool(sys.alpha_r or sys.beta_r)
+        self.warnings: list[str] = []
+        self.oscillation = None          # t where the period-2Δt oscillation was first seen (nonlinear runs)
+        self.oscillation_max = 0.0
+        self._above = 0
+        self._a_prev = sys.new_vec() if s.nonlinear else None
+        self._a_diff = sys.new_vec() if s.nonlinear else None
+        self._have_prev = False
         # M v_n (and K v_n) kept from the previous step for the damping power
         self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new = (
             sys.new_vec() for _ in range(7))
@@ -104,16 +127,46 @@ class Recorder:
         if k in self.field_steps:
             self.snapshots.append((stepper.times[k], u_new.getArray(readonly=True).copy(),
                                    v_new.getArray(readonly=True).copy()))
+        if self._a_prev is not None:
+            self._watch(stepper, k)
 
-    def result(self, stepper: Stepper, given: bool) -> AnalysisResult:
+    def _watch(self, stepper: Stepper, k: int) -> None:
+        """The oscillation indicator o of the module docstring at step k; warn once when it persists."""
+        a_new, a = stepper.problem.a_new, stepper.a
+        if self._have_prev:
+            self._a_diff.waxpy(-2.0, a, a_new)
+            self._a_diff.axpy(1.0, self._a_prev)
+            scale = a_new.norm() + 2.0 * a.norm() + self._a_prev.norm()
+            o = self._a_diff.norm() / scale if scale > 0 else 0.0
+            self.oscillation_max = max(self.oscillation_max, o)
+            self._above = self._above + 1 if o > OSCILLATION_LIMIT else 0
+            if self._above == OSCILLATION_STEPS and self.oscillation is None:
+                t = float(stepper.times[k])
+                self.oscillation = t
+                msg = (f"nonlinear transient: a step-to-step (period 2Δt) oscillation of the accelerations for "
+                       f"{OSCILLATION_STEPS} steps up to t = {t:.6g} s (indicator {o:.2f} > {OSCILLATION_LIMIT:g}) "
+                       f"with {scheme_words(self.s)}: the scheme is not damping unresolved high frequencies, which "
+                       f"on rotating or stiffening bodies grows until Newton fails; {stability_fix(self.s)}")
+                if self.model.comm.rank == 0:
+                    warnings.warn(msg, NumericalWarning, stacklevel=2)
+                self.warnings.append(msg)
+        a.copy(self._a_prev)
+        self._have_prev = True
+
+    def result(self, stepper: Stepper, given: bool, upto: int | None = None, failure: str = "") -> AnalysisResult:
         """Write the field snapshots (if any) and return the run's result.
 
         given: the initial state was passed in (u0/v0), reported as initial = "given".
+        upto:  the last recorded step of a run that failed after it (None: the run is complete); the
+               result then holds steps 0 … upto with ``complete = false`` and ``failure`` in the summary.
         """
         s, sc = self.s, self.s.scheme
-        kin, strain, work, dissip, iterations = self.kin, self.strain, self.work, self.dissip, self.iterations
+        n = s.n_steps if upto is None else upto
+        cut = slice(0, n + 1)
+        kin, strain, work, dissip, iterations = (x[cut] for x in (self.kin, self.strain, self.work, self.dissip,
+                                                                  self.iterations))
         field_file = write_fields(self.model, s, self.snapshots) if self.snapshots else None
-        histories = {name: h for name, h in self.hist.items()}
+        histories = {name: h[cut] for name, h in self.hist.items()}
         energy0 = kin[0] + strain[0]
         summary = {
             "method": sc.method,
@@ -128,7 +181,17 @@ class Recorder:
             "initial_factorizations": stepper.initial_factorizations,
             "energy": {"kinetic": kin[-1], "strain": strain[-1], "external_work": work[-1],
                        "damping_dissipation": dissip[-1], "initial": energy0},
+            "complete": upto is None,
+            "steps_done": n,
+            "t_last": float(s.times[n]),
         }
+        if upto is not None:
+            summary["failure"] = failure
+        if s.nonlinear:
+            summary["oscillation"] = {"first_seen_t": self.oscillation, "max_indicator": self.oscillation_max,
+                                      "limit": OSCILLATION_LIMIT, "steps": OSCILLATION_STEPS}
+        if self.warnings:
+            summary["warnings"] = list(self.warnings)
         if s.nonlinear:
             summary.update({"newton_iterations": int(iterations.sum()),
                             "newton_iterations_max": int(iterations.max()),
@@ -141,12 +204,14 @@ class Recorder:
                  "damping_dissipation": dissip}
         if s.nonlinear:
             extra["newton_iterations"] = iterations
-        return AnalysisResult("transient", s.times, "time", histories, summary, extra)
+        return AnalysisResult("transient", s.times[cut], "time", histories, summary, extra)
 
     def destroy(self) -> None:
         """Free the work vectors."""
-        for vec in (self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new):
-            vec.destroy()
+        for vec in (self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new,
+                    self._a_prev, self._a_diff):
+            if vec is not None:
+                vec.destroy()
 
 
 def field_path(model: ReferenceModel, s: Settings) -> str:

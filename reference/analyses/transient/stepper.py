@@ -12,7 +12,7 @@ from core.errors import ConvergenceError
 from reference.algebra.constrained import ConstrainedSystem
 from reference.algebra.newton import NewtonFailure, NewtonSolver, format_history
 from reference.analyses.transient.initial import initial_state
-from reference.analyses.transient.options import Settings
+from reference.analyses.transient.options import Settings, scheme_words, stability_fix
 from reference.analyses.transient.system import TransientSystem
 
 
@@ -254,7 +254,10 @@ class Stepper:
 
 
 def _step_failure(n, t, s, exc):
+    # A nonlinear step that fails after many good ones is most often the scheme's instability on a
+    # rotating or stiffening body (recorder.py's oscillation watch), not a too-large load step: name it.
     return ConvergenceError(
         f"transient step {n + 1}/{s.n_steps} (t = {t:.6g} s) did not converge: {exc.reason}; residual history "
-        f"{format_history(exc.history)}. Try a smaller dt (--set analysis.dt={s.dt / 2:g}) or more "
-        f"max_iterations (now {s.max_iterations})")
+        f"{format_history(exc.history)}. Scheme: {scheme_words(s)}. If a step-to-step oscillation preceded it "
+        f"(see the warnings), {stability_fix(s)}; otherwise try a smaller dt (--set analysis.dt={s.dt / 2:g}) "
+        f"or more max_iterations (now {s.max_iterations})")

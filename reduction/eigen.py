@@ -47,6 +47,23 @@ RESIDUAL_LIMIT = 1e-6
 RIGID_FREQUENCY_HZ = 1e-3
 
 
+# Eigenvalues this close (relative) are one repeated eigenvalue (a double bending mode of a square
+# section on a symmetric mesh splits by round-off, ~1e-12; an asymmetric mesh splits it by 1e-5 and more).
+CLUSTER_TOL = 1e-8
+
+
+def complete_cluster(eigenvalues, n: int) -> int:
+    """How many of the ascending ``eigenvalues`` to return for n asked: n, plus the rest of an eigenspace that n cuts.
+
+    A repeated eigenvalue's eigenvectors are any basis of its eigenspace; returning part of it would make the
+    mode set depend on the solver's arbitrary choice (and differ between runs and rank counts).
+    """
+    m = min(n, len(eigenvalues))
+    while 0 < m < len(eigenvalues) and abs(eigenvalues[m] - eigenvalues[m - 1]) <= CLUSTER_TOL * abs(eigenvalues[m - 1]):
+        m += 1
+    return m
+
+
 @dataclass(frozen=True)
 class EigenResult:
     """Eigenpairs in ascending order; vectors are M-normalised (φᵀMφ = 1)."""
@@ -77,6 +94,9 @@ def solve_eigen(
 ) -> EigenResult:
     """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
 
+    Where the n-th eigenvalue is repeated, the rest of its eigenspace comes too (:func:`complete_cluster`,
+    as far as SLEPc converged it): more than n pairs then.
+
     deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body).
     progress:  callable(str) for progress lines (rank 0 prints), or None.
     storage:   "sbaij" (symmetric block copies of K and M for the solve) or "aij" (as given).
@@ -106,7 +126,7 @@ def solve_eigen(
         nconv, its, tol = solution.n_converged, solution.iterations, solution.tol
         pairs = [(pair.value.real, pair.vector, pair.error) for pair in solution.pairs]
         pairs.sort(key=lambda p: p[0])
-        pairs = pairs[:n]
+        pairs = pairs[:complete_cluster([p[0] for p in pairs], n)]
         residuals = np.array([p[2] for p in pairs])
         worst = float(residuals.max())
         # SLEPc converges on its own residual estimate; the explicitly computed one can be

@@ -32,7 +32,14 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reduction.eigen import DEFAULT_OPTIONS, DEFAULT_SHIFT, RESIDUAL_LIMIT, RIGID_FREQUENCY_HZ, solve_eigen
+from reduction.eigen import (
+    DEFAULT_OPTIONS,
+    DEFAULT_SHIFT,
+    RESIDUAL_LIMIT,
+    RIGID_FREQUENCY_HZ,
+    complete_cluster,
+    solve_eigen,
+)
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
 from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
@@ -184,7 +191,8 @@ def _solve_constrained(K, M, n, C, shift, options, prefix, progress):
                              label="eigen (constrained)", hint=f"raise -{prefix}eps_max_it or check the constraints")
         solution = solver.solve()
         its, nconv, tol = solution.iterations, solution.n_converged, solution.tol
-        pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])[:n]
+        pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])
+        pairs = pairs[:complete_cluster([p[0] for p in pairs], n)]      # a repeated n-th eigenvalue: all of it
     finally:
         if solver is not None:
             solver.destroy()

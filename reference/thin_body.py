@@ -93,8 +93,8 @@ def thin_body_report(V, degree: int) -> ThinBodyReport:
         findings.append(
             f"cells {aspect:.3g}× wider than thick on a thin body (length/thickness {L / t:.3g}): the stiffness "
             "matrix loses about 2·log10(aspect) digits, and eigen residuals or static solves may fail their "
-            "accuracy checks; use hexahedra (hex = true) with an in-plane size nearer the thickness, or more "
-            "layers through the thickness (--layers)")
+            "accuracy checks; use " + ("" if cell == "hexahedron" else "hexahedra (hex = true) with ")
+            + "an in-plane size nearer the thickness, or more layers through the thickness (--layers)")
     return ThinBodyReport(L / t, t, aspect, layers, degree, cell, tuple(findings))
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.errors import InputError
+from core.errors import InputError, NumericalError
 from reduction.body_file import BodyFile
 from reduction.damping import reduced_damping
 from reduction.invariants import floating_frame_invariants, frame_coupling
@@ -73,7 +73,13 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
     timings["assembly"] = time.perf_counter() - t
     say(f"assembled K and M: {eb.n_dofs} DOFs, degree {bf.case.degree}")
 
-    modes, dropped, steps = _mode_set(bf, model, K, M, say, timings)
+    try:
+        modes, dropped, steps = _mode_set(bf, model, K, M, say, timings)
+    except NumericalError as exc:
+        if eb.thin is None or not eb.thin.findings:
+            raise
+        # The a-priori mesh check (reference.thin_body) found why: say so with the solver's measurement.
+        raise NumericalError(f"{exc} — likely cause: {eb.thin.hint}") from None
 
     t = time.perf_counter()
     say(f"invariants of {len(modes)} modes")

@@ -104,3 +104,19 @@ def test_unknown_resonance_action_is_an_input_error(body):
     b, em, loads = body
     with pytest.raises(InputError, match="at_resonance = 'ignore'"):
         frequency_response_modes(b.K, b.M, loads, free=True, omega0=100.0, coords=b.coords, at_resonance="ignore")
+
+
+def test_recipe_f_at_resonance_reports_the_moved_shift(body):
+    """Model F with omega0 exactly at f₁: the recipe's frm step reports the requested and the used ω₀."""
+    from reduction.recipe_f import recipe_f
+
+    b, em, loads = body
+    f1 = float(em.of_kind("eigen").frequencies_hz[0])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = recipe_f(b.K, b.M, loads, 0.5 * f1, coords=b.coords, omega0=f1, omega_max_factor=None)
+    step = next(s for s in res.steps if s.name == "frequency-response modes")
+    assert step.detail["omega0_requested_hz"] == f1 and step.detail["resonant_hz"] == pytest.approx(f1, rel=1e-12)
+    assert step.detail["omega0_hz"] < f1 * (1 - RESONANCE_MOVE)
+    assert any(issubclass(w.category, NumericalWarning) for w in caught)
+    assert not [d for d in res.dropped if d.kind == "frm"]

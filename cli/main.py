@@ -12,14 +12,17 @@
 
 Every command validates its input before any work starts; errors name the
 input, the value and the fix, and exit with status 2. Run under `mpirun -n N`
-for the parallel commands (modes); output is printed by rank 0.
+for the parallel commands (modes); output is printed by rank 0. Ctrl-C (SIGINT)
+or SIGTERM stops a command with one line and status 130 or 143 (128 + the
+signal); temporary files are removed on the way out.
 """
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
-from core.errors import InputError, NomoError
+from core.errors import InputError, Interrupted, NomoError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -52,14 +55,34 @@ def main(argv=None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    previous = _raise_on_sigterm()
     try:
         return int(args.run(args) or 0)
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        _report(f"nomo {args.command}: interrupted by {signal.Signals(signum).name}; no output of the unfinished "
+                "step was kept (temporary files removed)")
+        return 128 + int(signum)
     except InputError as exc:
         _report(f"nomo {args.command}: error: {exc}")
         return 2
     except NomoError as exc:
         _report(f"nomo {args.command}: failed: {exc}")
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_on_sigterm():
+    """SIGTERM raises Interrupted (like Ctrl-C's KeyboardInterrupt), so writers' cleanup runs; the old handler."""
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:          # not the main thread (main() called from a thread): leave signals alone
+        return None
 
 
 def _report(msg: str) -> None:

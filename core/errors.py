@@ -25,3 +25,15 @@ class NumericalError(NomoError, RuntimeError):
 
 class ConvergenceError(NumericalError):
     """An iterative solver (eigen, Newton) stopped before converging."""
+
+
+class OutputError(NomoError):
+    """An output could not be written (full disk, read-only place); the message names the file and the fix."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal (SIGINT, SIGTERM); ``signum`` says which (exit status 128 + signum)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum

@@ -15,6 +15,7 @@ the global numbering of the run that wrote the file.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -23,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.errors import InputError
-from core.files import atomic_file
+from core.files import write_bytes
 
 SCHEMA_NAME = "nomo-modal"
 SCHEMA_VERSION = 1
@@ -133,33 +134,90 @@ class ModalData:
 
 
 # ---------------------------------------------------------------- writing
-def write_modal_data(path: str, data: ModalData) -> None:
+#: root attribute holding the content hash of a cache entry's inputs (scenes/plan.py's modal data key)
+CACHE_KEY_ATTR = "cache_key"
+
+
+def write_modal_data(path: str, data: ModalData, cache_key: str | None = None) -> None:
     """Write ``data`` to ``path`` atomically (a temporary file beside it, renamed when complete).
 
-    Serial: call on one rank (the reduce pipeline gathers to rank 0 first).
-    The tree is validated first, so a file that is written can be read.
+    Serial: call on one rank (the reduce pipeline gathers to rank 0 first). The tree is validated
+    first, so a file that is written can be read. The HDF5 file is built in memory and its image
+    written with plain file I/O: a full disk is an OutputError with no temporary left (HDF5 closing
+    a half-written file after a failed write crashes the process). ``cache_key``: the content hash
+    of the inputs, stored as the root attribute ``cache_key`` so that a cache verifies its entries.
     """
-    import h5py
-
     validate(data, source=path)
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise InputError(f"modal data output '{path}': folder '{folder}' does not exist; create it first")
-    with atomic_file(path, prefix=".nomo-modal-", suffix=".h5") as tmp:
-        with h5py.File(tmp, "w") as f:
-            for p, arr in sorted(data.datasets.items()):
-                arr = np.asarray(arr)
-                if arr.dtype.kind in "UO":
-                    f.create_dataset(p, data=np.array([str(s) for s in arr.reshape(-1)], dtype=object).reshape(arr.shape),
-                                     dtype=h5py.string_dtype())
-                else:
-                    f.create_dataset(p, data=arr)
-            for group, attrs in data.attrs.items():
-                # a path names a group or a dataset (attributes of one dataset, e.g. /reduced/damping)
-                obj = f if group == "/" else (f[group] if group in f else f.require_group(group))
-                for k, v in attrs.items():
-                    obj.attrs[k] = _attr_value(group, k, v)
+    with hdf5_in_memory() as f:
+        for p, arr in sorted(data.datasets.items()):
+            arr = np.asarray(arr)
+            if arr.dtype.kind in "UO":
+                import h5py
+
+                f.create_dataset(p, data=np.array([str(s) for s in arr.reshape(-1)], dtype=object).reshape(arr.shape),
+                                 dtype=h5py.string_dtype())
+            else:
+                f.create_dataset(p, data=arr)
+        for group, attrs in data.attrs.items():
+            # a path names a group or a dataset (attributes of one dataset, e.g. /reduced/damping)
+            obj = f if group == "/" else (f[group] if group in f else f.require_group(group))
+            for k, v in attrs.items():
+                obj.attrs[k] = _attr_value(group, k, v)
+        if cache_key is not None:
+            f.attrs[CACHE_KEY_ATTR] = str(cache_key)
+        image = hdf5_image(f)
+    write_bytes(path, image, prefix=".nomo-modal-")
+
+
+@contextlib.contextmanager
+def hdf5_in_memory():
+    """An h5py File held in memory only (the ``core`` driver without a backing store); see :func:`hdf5_image`."""
+    import h5py
+
+    f = h5py.File(f"nomo-in-memory-{id(object())}.h5", "w", driver="core", backing_store=False)
+    try:
+        yield f
+    finally:
+        f.close()
+
+
+def hdf5_image(f) -> bytes:
+    """The bytes of the in-memory HDF5 file ``f`` (hdf5_in_memory), to be written with core.files.write_bytes."""
+    f.flush()
+    return bytes(f.id.get_file_image())
+
+
+def cache_entry_state(path: str, cache_key: str) -> tuple[str, str]:
+    """("hit" | "missing" | "bad", why) of a cached modal data file that must hold the inputs' ``cache_key``.
+
+    "bad" when the file does not open as HDF5 (truncated, corrupt), is not modal data, or carries
+    another content hash (a file copied in under the wrong name): the caller recomputes it with a
+    warning. A quick check (the root attributes); a full read still validates every dataset.
+    """
+    import h5py
+
+    if not os.path.isfile(path):
+        return "missing", "not in the cache"
+    try:
+        with h5py.File(path, "r") as f:
+            schema = f.attrs.get("schema")
+            stored = f.attrs.get(CACHE_KEY_ATTR)
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        return "bad", f"unreadable ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'no detail'}): truncated or corrupt"
+    try:
+        check_schema(schema, path)
+    except InputError as exc:
+        return "bad", str(exc)
+    stored = stored.decode() if isinstance(stored, bytes) else stored
+    if stored is None:
+        return "bad", "carries no content hash of its inputs (not written by this cache)"
+    if str(stored) != str(cache_key):
+        return "bad", f"holds the modal data of other inputs (content hash {stored}, expected {cache_key})"
+    return "hit", "content hash verified"
 
 
 def _attr_value(group, key, v):

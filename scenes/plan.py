@@ -6,8 +6,9 @@ by the body file text, the scene's overrides of it — mode set, `set` keys, and
 request (scenes/effects.py) — the mesh key and nomo's schema versions). The body files are the ones
 the scene read (FlexibleBody.resolved): nothing is read again. A changed input changes only the
 keys of what depends on it; bodies with equal inputs (six panels from one body file) share one
-artifact. An artifact is cached when ``<cache>/<hash>.msh`` / ``<cache>/<hash>.h5`` exists.
-See docs/scenes.md.
+artifact. A mesh is cached when ``<cache>/<hash>.msh`` exists; modal data when ``<cache>/<hash>.h5``
+opens and carries that content hash inside (its ``cache_key`` attribute): a truncated, corrupt or
+foreign entry is "bad" and is recomputed with a warning. See docs/scenes.md.
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import os
 import shlex
 from dataclasses import dataclass, field
 
+from core.errors import InputError
 from scenes import effects as _effects
 from scenes.scene import DEFAULT_MODES, SCENE_SCHEMA_VERSION, Scene
 
@@ -33,6 +35,7 @@ class Artifact:
     path: str                   # where the cache keeps it
     cached: bool
     command: str | None = None  # how to compute it (None: made by another artifact's command)
+    bad: str | None = None      # why a file at ``path`` is not trusted (truncated, corrupt, other inputs)
 
 
 @dataclass(frozen=True)
@@ -68,7 +71,7 @@ class Plan:
         """The plan as a JSON-ready dict (schema nomo-plan/1; docs/scenes.md)."""
         def art(a):
             return None if a is None else {"kind": a.kind, "hash": a.hash, "path": a.path, "cached": a.cached,
-                                           "command": a.command}
+                                           "command": a.command, "bad": a.bad}
         return {"schema": PLAN_SCHEMA, "scene": self.scene, "variant": self.variant, "cache": self.cache,
                 "effects": list(self.effects),
                 "bodies": [{"body": b.body, "kind": b.kind, "body_file": b.body_file, "mode_set": b.mode_set,
@@ -154,10 +157,22 @@ def modal_data_key(bf, overrides: dict) -> tuple[str, str]:
     return mesh_key, content_hash(inputs)
 
 
+def cache_entry_state(path: str, key: str) -> tuple[str, str]:
+    """("hit" | "missing" | "bad", why) of the modal data cache entry ``path`` for content hash ``key``."""
+    if not os.path.exists(path):
+        return "missing", "not in the cache"
+    from reduction.modal_data import cache_entry_state as verify
+
+    return verify(path, key)
+
+
 def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None) -> Plan:
     """The artifacts ``scene`` (with ``variant``'s mode sets) needs and which of them are in ``cache``."""
     sc = scene.with_variant(variant)
     cache = os.path.abspath(cache or default_cache(scene.source))
+    if os.path.exists(cache) and not os.path.isdir(cache):
+        raise InputError(f"cache '{cache}' is a file, not a folder; give a folder with --cache DIR (default: "
+                         f".nomo-cache/ beside the scene)")
     out = []
     for name, b in sc.bodies.items():
         if b.kind == "rigid":
@@ -174,13 +189,15 @@ def make_plan(scene: Scene, variant: str | None = None, cache: str | None = None
         mesh_key, modal_key = modal_data_key(bf, over)
         mesh_path = os.path.join(cache, f"{mesh_key}.msh")
         modal_path = os.path.join(cache, f"{modal_key}.h5")
+        state, why = cache_entry_state(modal_path, modal_key)
         cmd = ["nomo", "reduce", os.path.relpath(b.body_file), "-o", os.path.relpath(modal_path)]
         for k, v in over.items():
             cmd += ["--set", f"{k}={toml_value(v)}"]
         out.append(BodyPlan(name, "flexible", b.body_file_arg, b.modes, _modes_label(bf.recipe), requests, over,
                             Artifact("mesh", mesh_key, mesh_path, os.path.isfile(mesh_path)),
-                            Artifact("modal_data", modal_key, modal_path, os.path.isfile(modal_path),
-                                     " ".join(shlex.quote(c) for c in cmd)), resolved=bf))
+                            Artifact("modal_data", modal_key, modal_path, state == "hit",
+                                     " ".join(shlex.quote(c) for c in cmd), why if state == "bad" else None),
+                            resolved=bf))
     return Plan(scene.source, variant, cache, sc.effects, tuple(out))
 
 
@@ -207,6 +224,8 @@ def format_plan(plan: Plan) -> str:
             lines.append(f"{'':<{width}}    modal data {m.hash}: same as {first_seen[m.hash]}")
         elif m.cached:
             lines.append(f"{'':<{width}}    modal data {m.hash}: cache: hit ({m.path})")
+        elif m.bad:
+            lines.append(f"{'':<{width}}    modal data {m.hash}: cache: bad ({m.bad}); recomputed -> {m.command}")
         else:
             lines.append(f"{'':<{width}}    modal data {m.hash}: cache: missing -> {m.command}")
         first_seen.setdefault(m.hash, b.body)

@@ -35,10 +35,12 @@ class SceneRun:
 
 
 def check_results_folder(out_dir: str, name: str | None = None) -> None:
-    """``out_dir`` can hold the results: its parent folder exists and it is not a file.
+    """``out_dir`` can hold the results: its parent folder exists, it is not a file, and it is writable.
 
     ``name`` says how the caller gave it in the message (the command line: ``-o DIR``).
     """
+    from core.files import check_output_folder
+
     name = name or f"results folder '{out_dir}'"
     out_dir = os.path.abspath(out_dir)
     parent = os.path.dirname(out_dir)
@@ -46,6 +48,7 @@ def check_results_folder(out_dir: str, name: str | None = None) -> None:
         raise InputError(f"{name}: folder '{parent}' does not exist; create it first")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise InputError(f"{name}: '{out_dir}' is a file; give a folder for the results")
+    check_output_folder(out_dir if os.path.isdir(out_dir) else parent, name)
 
 
 def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cache: str | None = None,
@@ -70,7 +73,7 @@ def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cach
     out_dir = os.path.abspath(out_dir)
     check_results_folder(out_dir, out_name)
 
-    plan = make_plan(scene, variant, cache)
+    plan = make_plan(scene, variant, cache)           # a --cache that is a file is rejected here
     say(f"scene {sc.title}: {len(sc.bodies)} bodies, {len(sc.joints)} joints, {len(sc.forces)} force "
         f"elements; effects {', '.join(sc.effects) or 'none'}; {len(plan.to_compute)} modal data file(s) to compute")
     t0 = time.perf_counter()

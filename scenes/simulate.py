@@ -71,30 +71,55 @@ def ensure_modal_data(plan, comm, progress=None) -> dict:
     """{body name: modal data path}: every missing modal data file of ``plan`` computed into its cache.
 
     Collective on ``comm``. Each body's BodyFile is the plan's (read once, by the scene). Files are
-    written under a temporary name and renamed, so an interrupted run leaves no partial file. Bodies
-    with equal artifacts (six panels from one body file) share one computation.
+    written under a temporary name and renamed, so an interrupted run leaves no partial file; each
+    carries its content hash, checked here again: a truncated, corrupt or foreign entry is
+    recomputed with a warning (a UserWarning and a progress line). Bodies with equal artifacts (six
+    panels from one body file) share one computation, and a lock file per entry
+    (``<cache>/<hash>.lock``) makes a concurrent run on the same cache wait and use this run's file
+    instead of computing it again.
     """
+    import warnings
+
+    from core.files import check_output_folder, file_lock
     from reduction.modal_data import write_modal_data
     from reduction.reduce_body import reduce_body
+    from scenes.plan import cache_entry_state
 
     say = progress or (lambda msg: None)
     paths, done = {}, set()
-    for b in plan.bodies:
-        if b.kind != "flexible":
-            continue
+    todo = [b for b in plan.bodies if b.kind == "flexible"]
+    if any(not b.modal_data.cached for b in todo):
+        run_on_root(comm, lambda: check_output_folder(plan.cache, f"cache folder '{plan.cache}'", create=True),
+                    what="checking the cache folder", error_type=InputError)
+    for b in todo:
         art = b.modal_data
         paths[b.body] = art.path
-        if art.hash in done or os.path.isfile(art.path):
+        if art.hash in done:
             continue
         done.add(art.hash)
-        say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
-        red = reduce_body(b.resolved, comm, progress=progress, command_line=art.command or "")
-        def write(path=art.path, data=red.data):
-            os.makedirs(os.path.dirname(path), exist_ok=True)
-            write_modal_data(path, data)          # atomic: a temporary file beside it, renamed when complete
+        lock = None
+        if comm.rank == 0:
+            lock = file_lock(os.path.join(plan.cache, f"{art.hash}.lock"))
+            lock.__enter__()                     # held while every rank reduces; released below
+        try:
+            state, why = run_on_root(comm, lambda a=art: cache_entry_state(a.path, a.hash), what="reading the cache")
+            if state == "hit":
+                continue
+            if state == "bad":
+                msg = f"cache entry {art.path} for '{b.body}' {why}: recomputing it"
+                warnings.warn(msg, stacklevel=2)
+                say(f"warning: {msg}")
+            say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
+            red = reduce_body(b.resolved, comm, progress=progress, command_line=art.command or "")
 
-        run_on_root(comm, write, what=f"writing {art.path}")
-        say(f"  -> {art.path}")
+            def write(path=art.path, data=red.data, key=art.hash):
+                write_modal_data(path, data, cache_key=key)   # atomic: a temporary file beside it, renamed
+
+            run_on_root(comm, write, what=f"writing {art.path}")
+            say(f"  -> {art.path}")
+        finally:
+            if lock is not None:
+                lock.__exit__(None, None, None)
     return paths
 
 

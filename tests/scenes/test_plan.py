@@ -81,12 +81,22 @@ def test_variants_change_the_mode_set_hashes(tmp_path):
 
 
 def test_cache_hit(tmp_path, capsys):
+    """An entry is a hit only when it opens and carries its content hash: an empty file of the right name is bad."""
+    from reduction.modal_data import write_modal_data
+
     s = load_scene(path_for("solar_array_deployment"))
     cache = tmp_path / "cache"
     p = make_plan(s, None, str(cache))
     assert not any(b.modal_data.cached for b in p.bodies)
     cache.mkdir()
-    (cache / f"{p.bodies[1].modal_data.hash}.h5").write_bytes(b"")
+    entry = cache / f"{p.bodies[1].modal_data.hash}.h5"
+    entry.write_bytes(b"")
+    p_empty = make_plan(s, None, str(cache))
+    assert not any(b.modal_data.cached for b in p_empty.bodies)
+    assert "truncated or corrupt" in p_empty.bodies[1].modal_data.bad
+    from tests.multibody.bodies import plate_data
+
+    write_modal_data(str(entry), plate_data(), cache_key=p.bodies[1].modal_data.hash)
     p2 = make_plan(s, None, str(cache))
     assert [b.modal_data.cached for b in p2.bodies] == [False] + [True] * 6
     assert main(["plan", "solar_array_deployment", "--cache", str(cache)]) == 0

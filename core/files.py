@@ -172,6 +172,7 @@ def write_bytes(path, data: bytes, prefix: str = ".nomo-tmp-") -> None:
                 fh.flush()
                 os.fsync(fh.fileno())
         except OSError as exc:
+            os.truncate(tmp, 0)           # free what the partial write took, so the message says what is free
             raise write_error(path, exc, len(data)) from None
 
 

@@ -11,7 +11,7 @@ import tomllib
 
 from core.errors import InputError
 
-__all__ = ["boolean", "known_keys", "number", "parse_overrides", "read_toml", "set_dotted"]
+__all__ = ["boolean", "known_keys", "mode_count", "number", "parse_overrides", "read_toml", "set_dotted"]
 
 
 def set_dotted(raw: dict, key: str, value) -> None:
@@ -72,6 +72,29 @@ def boolean(src, where, value) -> bool:
     if not isinstance(value, bool):
         raise InputError(f"{src}: {where} = {value!r}: must be true or false")
     return value
+
+
+def mode_count(where: str, n: int, n_dofs: int, fix: str, ranks: int = 1) -> None:
+    """InputError unless ``n`` eigenpairs can be computed of a problem with ``n_dofs`` DOFs (before any solve).
+
+    A Krylov–Schur solve keeps a basis of ncv = max(2n, n + 15) vectors of n_dofs entries: ncv must
+    not exceed the DOFs, and the basis (8 bytes an entry, over all ``ranks``) must fit in half the
+    memory this machine has available. ``where`` names the input (``--n 1000``, ``body.toml: [modes]
+    eigen``); ``fix`` is the way to ask for fewer (e.g. "lower --n").
+    """
+    ncv = max(2 * n, n + 15)
+    if ncv > n_dofs:
+        most = max(0, min(n_dofs // 2, n_dofs - 15))
+        raise InputError(f"{where} = {n}: the body has {n_dofs} DOFs, enough for at most {most} modes (the "
+                         f"eigensolver's basis holds max(2n, n + 15) vectors); {fix} or refine the mesh")
+    need = 8.0 * ncv * n_dofs
+    try:
+        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return
+    if need > 0.5 * avail:
+        raise InputError(f"{where} = {n}: the eigensolver's basis of {ncv} vectors × {n_dofs} DOFs needs "
+                         f"{need / 1e9:.3g} GB, more than half the {avail / 1e9:.3g} GB available; {fix}")
 
 
 def read_toml(path: str, kind: str) -> tuple[dict, str]:

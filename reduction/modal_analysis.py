@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.errors import MeshError
+from core.input_checks import mode_count
 from reduction.eigen import RIGID_FREQUENCY_HZ, EigenResult, solve_eigen
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
 from reference.body_mesh import BodyMesh
@@ -53,6 +54,7 @@ def modal_analysis(body: BodyMesh, *, n: int = 10, degree: int = 2, materials=No
     fix = tuple(fix)
     t0 = time.perf_counter()
     eb = elastic_body(body, degree=degree, materials=materials)
+    mode_count("--n", n + (0 if fix else 6), eb.n_dofs, "lower --n")   # before assembly; rigid modes too
     bcs = clamp_patches(eb.V, body, fix) if fix else []
     timings = {"setup": time.perf_counter() - t0}
     t1 = time.perf_counter()

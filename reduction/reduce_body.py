@@ -67,6 +67,11 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
     model = build_model(_case_for(bf), comm, allow_free=True)
     eb = model.eb
     timings["setup"] = time.perf_counter() - t
+    if bf.recipe.eigen:                 # before assembly and the solve: a count the DOFs or memory cannot take
+        from core.input_checks import mode_count
+
+        mode_count(f"{bf.source}: [modes] eigen", bf.recipe.eigen + (0 if bf.frame == "clamped" else 6), eb.n_dofs,
+                   "lower [modes] eigen (--set modes.eigen=N)")
 
     t = time.perf_counter()
     K, M = model.K, model.M

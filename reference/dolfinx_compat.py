@@ -283,3 +283,34 @@ def eval_expression(expr, mesh, cells) -> np.ndarray:
     if _V09:
         return expr.eval(mesh, cells)  # 0.9 takes the mesh first
     return expr.eval(cells)
+
+
+def jit_cache_dir() -> str:
+    """The folder DOLFINx's JIT compiles forms into (its ``cache_dir`` option: $XDG_CACHE_HOME/fenics, ~/.cache/fenics)."""
+    get = getattr(dolfinx.jit, "get_options", None) or getattr(dolfinx.jit, "get_parameters")
+    return str(get()["cache_dir"])
+
+
+def check_jit_cache() -> None:
+    """InputError naming the JIT cache folder, HOME / XDG_CACHE_HOME and the fix unless forms can be compiled there.
+
+    Every FE command compiles forms (FFCx) into that folder; one that cannot be written would fail
+    with a PermissionError traceback deep in the JIT. Checked before the work starts.
+    """
+    import os
+    import tempfile
+
+    from core.errors import InputError
+
+    folder = jit_cache_dir()
+    try:
+        os.makedirs(folder, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".nomo-probe-", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        where = ("XDG_CACHE_HOME=" + os.environ["XDG_CACHE_HOME"]) if os.environ.get("XDG_CACHE_HOME") \
+            else f"HOME={os.environ.get('HOME', '(unset)')}"
+        raise InputError(f"the DOLFINx JIT cache folder '{folder}' (from {where}) is not writable ({exc.strerror}): "
+                         "forms cannot be compiled; set XDG_CACHE_HOME (or HOME) to a writable folder, e.g. "
+                         "XDG_CACHE_HOME=/tmp/$USER-cache nomo ...") from None

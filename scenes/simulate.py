@@ -437,12 +437,17 @@ def _hinge_spread(setup: Setup, res) -> dict | None:
 
 # ================================================================================= files
 def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plots: bool = True) -> list[str]:
-    """results.h5, outputs.csv, summary.json and plots/*.png in ``outdir``, staged and renamed into place."""
+    """results.h5, outputs.csv, summary.json and plots/*.png in ``outdir``, staged and renamed into place.
+
+    The plots are drawn first: one that fails is left out with a warning in the summary (never the
+    other files). results.h5 is built in memory and written with plain file I/O, so a full disk is an
+    OutputError naming the file and the fix, and nothing of this run is published. Returns the paths
+    written.
+    """
     import json
 
-    import h5py
-
-    from core.files import staged_files
+    from core.files import staged_files, write_error
+    from reduction.modal_data import hdf5_image, hdf5_in_memory
 
     setup, res = outcome.setup, outcome.result
     names = list(setup.outputs)
@@ -451,8 +456,14 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
     dests = [os.path.join(outdir, f) for f in files + png]
     from mpi4py import MPI
 
+    failed: dict[int, str] = {}
     with staged_files(dests, comm=MPI.COMM_SELF) as tmp:
-        with h5py.File(tmp[0], "w") as h:
+        if plots:
+            failed = _plots(setup, res, tmp[3:], variant)
+            for k, err in failed.items():
+                outcome.summary.setdefault("warnings", []).append(
+                    f"plot {png[k]} not written ({err}); the other results are complete")
+        with hdf5_in_memory() as h:
             h.attrs["schema"] = "nomo-simulation/1"
             h.attrs["scene"] = setup.scene.source
             h.attrs["variant"] = variant or ""
@@ -469,39 +480,57 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
             for b, (xs, ws) in res.layout.items():
                 st.attrs[f"{b}.x"] = [xs.start, xs.stop]
                 st.attrs[f"{b}.w"] = [ws.start, ws.stop]
-        with open(tmp[1], "w") as fh:
-            fh.write(",".join(["t [s]"] + [f"{n} [{setup.units.get(n, '')}]" for n in names]) + "\n")
-            cols = [res.t] + [np.asarray(res.outputs[n], dtype=float) for n in names]
-            for row in np.column_stack(cols):
-                fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
-        with open(tmp[2], "w") as fh:
-            json.dump(outcome.summary, fh, indent=2, default=float)
-        if plots:
-            _plots(setup, res, tmp[3:], variant)
-    return dests
+            image = hdf5_image(h)
+        target = dests[0]
+        try:
+            with open(tmp[0], "wb") as fh:
+                fh.write(image)
+            target = dests[1]
+            with open(tmp[1], "w") as fh:
+                fh.write(",".join(["t [s]"] + [f"{n} [{setup.units.get(n, '')}]" for n in names]) + "\n")
+                cols = [res.t] + [np.asarray(res.outputs[n], dtype=float) for n in names]
+                for row in np.column_stack(cols):
+                    fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
+            target = dests[2]
+            with open(tmp[2], "w") as fh:
+                json.dump(outcome.summary, fh, indent=2, default=float)
+        except OSError as exc:
+            raise write_error(target, exc) from None
+    return [d for k, d in enumerate(dests) if k < 3 or (k - 3) not in failed]
 
 
-def _plots(setup: Setup, res, paths, variant) -> None:
+def _plots(setup: Setup, res, paths, variant) -> dict[int, str]:
+    """Draw one PNG per output group; {index: error} of those that failed (their partial files removed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    failed = {}
     latch_t = [lt.time for lt in setup.latches.values() if lt.time is not None]
-    for (group, names), path in zip(setup.groups.items(), paths):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        for n in names:
-            ax.plot(res.t, res.outputs[n], label=n.split(".", 1)[1] if "." in n else n, lw=1)
-        for t in latch_t:
-            ax.axvline(t, color="0.8", lw=0.6, zorder=0)
-        units = sorted({setup.units.get(n, "") for n in names})
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(f"{group.replace('_', ' ')} [{', '.join(units)}]")
-        ax.set_title(f"{setup.scene.title}" + (f" ({variant})" if variant else ""))
-        if len(names) <= 12:
-            ax.legend(fontsize=7, ncol=2)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+    for k, ((group, names), path) in enumerate(zip(setup.groups.items(), paths)):
+        fig = None
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            fig, ax = plt.subplots(figsize=(8, 4.5))
+            for n in names:
+                ax.plot(res.t, res.outputs[n], label=n.split(".", 1)[1] if "." in n else n, lw=1)
+            for t in latch_t:
+                ax.axvline(t, color="0.8", lw=0.6, zorder=0)
+            units = sorted({setup.units.get(n, "") for n in names})
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(f"{group.replace('_', ' ')} [{', '.join(units)}]")
+            ax.set_title(f"{setup.scene.title}" + (f" ({variant})" if variant else ""))
+            if len(names) <= 12:
+                ax.legend(fontsize=7, ncol=2)
+            ax.grid(alpha=0.3)
+            fig.tight_layout()
+            fig.savefig(path, dpi=110)
+        except Exception as exc:  # noqa: BLE001 - one plot lost is reported, the other outputs are kept
+            failed[k] = f"{type(exc).__name__}: {exc}"
+            if os.path.exists(path):
+                os.unlink(path)
+        finally:
+            if fig is not None:
+                plt.close(fig)
+    return failed

@@ -1,8 +1,27 @@
 """Argument helpers shared by the sub-commands."""
 from __future__ import annotations
 
+import os
+
 from core.errors import InputError
 from reference.materials import Material, material
+
+
+def check_writable_output(path: str, option: str) -> None:
+    """The folder of output ``path`` exists and takes new files (``option`` names it: ``-o out/bar.h5``)."""
+    from core.files import check_output_folder
+
+    check_output_folder(os.path.dirname(os.path.abspath(path)), f"{option} {path}")
+
+
+def check_fe_places(*outputs: tuple[str, str]) -> None:
+    """Before an FE command's work: every (path, option) output folder writable and the JIT cache usable."""
+    from reference.dolfinx_compat import check_jit_cache
+
+    for path, option in outputs:
+        if path:
+            check_writable_output(path, option)
+    check_jit_cache()
 
 
 def add_material_argument(p) -> None:

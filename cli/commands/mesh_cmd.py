@@ -41,6 +41,9 @@ def run(args) -> int:
         raise InputError("give the output file: -o FILE.msh")
     if not args.output.endswith(".msh"):
         raise InputError(f"-o {args.output}: the mesh is written in gmsh format; give a name ending in .msh")
+    from cli.commands.common import check_writable_output
+
+    check_writable_output(args.output, "-o")
     params = registry.validate(args.name, registry.parse_sets(args.set))
     options = registry.mesh_options(args.name, args)     # --size, --order, --hex/--tet, --layers, --refine
     con.progress(f"meshing {args.name} ({'hexahedra' if options.hex else 'tetrahedra'}, order {options.order})")

@@ -7,7 +7,7 @@ from mpi4py import MPI
 
 from cli.commands.common import add_material_argument, parse_materials
 from core.console import Console
-from core.errors import InputError
+from core.errors import InputError, OutputError
 
 
 def register(sub) -> None:
@@ -24,6 +24,8 @@ def register(sub) -> None:
     p.add_argument("--n", type=int, default=10, help="number of (elastic) modes (default 10)")
     p.add_argument("-o", "--output", metavar="OUT.xdmf",
                    help="mode shapes for ParaView (default: <mesh>-modes.xdmf beside the mesh)")
+    p.add_argument("--no-shapes", action="store_true",
+                   help="write no mode-shape file (the frequencies only; e.g. when a curved mesh cannot be written)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(run=run)
@@ -42,6 +44,9 @@ def validate(args) -> dict:
     out = args.output or os.path.splitext(args.mesh)[0] + "-modes.xdmf"
     if not out.endswith(".xdmf"):
         raise InputError(f"-o {out}: mode shapes are written as XDMF; give a name ending in .xdmf")
+    from cli.commands.common import check_fe_places
+
+    check_fe_places((None if args.no_shapes else out, "-o"))
     return {"materials": parse_materials(args.material), "output": out}
 
 
@@ -50,10 +55,8 @@ def run(args) -> int:
     comm = MPI.COMM_WORLD
     con = Console(comm, quiet=args.quiet or args.json)
     checked = validate(args)
-    from core.files import staged_files
     from reduction.modal_analysis import modal_analysis
     from reference.body_mesh import read_msh
-    from reference.dolfinx_compat import write_xdmf
 
     con.progress(f"reading {args.mesh} on {comm.size} rank(s)")
     body = read_msh(args.mesh, comm)
@@ -65,12 +68,8 @@ def run(args) -> int:
                  f"{'fixed at ' + ', '.join(args.fix) if args.fix else 'free-free'})")
     ma = modal_analysis(body, n=args.n, degree=args.degree, materials=checked["materials"],
                         fix=args.fix, progress=con.progress)
-    out = checked["output"]
-    stem = os.path.splitext(out)[0]
-    con.progress(f"writing mode shapes to {out}")
-    with staged_files([stem + ".h5", out], comm) as (_, tmp_xdmf):
-        funcs = ma.mode_functions()
-        write_xdmf(tmp_xdmf, body.mesh, [(float(i + 1), [u]) for i, u in enumerate(funcs)], [])
+    out = None if args.no_shapes else checked["output"]
+    shapes_error = _write_shapes(out, body, ma, comm, con) if out else None
     freqs = ma.frequencies_hz
     summary = {
         "mesh": args.mesh,
@@ -82,9 +81,11 @@ def run(args) -> int:
         "ranks": comm.size,
         "max_residual": float(ma.result.residuals.max()),
         "timings_s": ma.timings,
-        "modes_file": out,
+        "modes_file": None if shapes_error else out,
         "wall_s": con.elapsed(),
     }
+    if shapes_error:
+        summary["modes_file_error"] = shapes_error
     if not args.fix:
         summary["rigid_modes"] = ma.rigid_modes
     if args.json:
@@ -95,6 +96,32 @@ def run(args) -> int:
         con.out(" mode   frequency [Hz]")
         for i, f in enumerate(freqs):
             con.out(f" {i + 1:4d}   {f:14.6g}")
-        con.out(f"mode shapes: {out} (open in ParaView; 'time' = mode number)")
+        if out and not shapes_error:
+            con.out(f"mode shapes: {out} (open in ParaView; 'time' = mode number)")
         con.out(f"wall time {con.elapsed():.2f} s on {comm.size} rank(s)")
+    if shapes_error:
+        raise OutputError(f"the mode shapes were not written ({shapes_error}); the frequencies above are complete. "
+                          "Rerun with --no-shapes to skip them, or use an order-1 mesh (nomo mesh --order 1)")
     return 0
+
+
+def _write_shapes(out: str, body, ma, comm, con) -> str | None:
+    """Write the mode shapes to ``out`` (XDMF + .h5, staged); the error message if that failed, else None.
+
+    A failure here (a full disk, a curved cell the XDMF writer's pull-back cannot invert) must not
+    lose the solved frequencies: the caller prints the summary first, then reports it.
+    """
+    from core.files import staged_files
+    from reference.dolfinx_compat import write_xdmf
+
+    stem = os.path.splitext(out)[0]
+    con.progress(f"writing mode shapes to {out}")
+    error = None
+    try:
+        with staged_files([stem + ".h5", out], comm) as (_, tmp_xdmf):
+            funcs = ma.mode_functions()
+            write_xdmf(tmp_xdmf, body.mesh, [(float(i + 1), [u]) for i, u in enumerate(funcs)], [])
+    except Exception as exc:  # noqa: BLE001 - reported after the summary, with the fix
+        error = f"{type(exc).__name__}: {exc}"
+    errors = [e for e in comm.allgather(error) if e]
+    return errors[0] if errors else None

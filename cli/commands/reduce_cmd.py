@@ -42,15 +42,15 @@ def validate(args):
     out = args.output or os.path.splitext(args.body)[0] + ".h5"
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: the modal data file is HDF5; give a name ending in .h5")
-    folder = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(folder):
-        raise InputError(f"-o {out}: folder '{folder}' does not exist; create it first")
     if args.exudyn is not None:
         if not args.exudyn.endswith(".npz"):
             raise InputError(f"--exudyn {args.exudyn}: give a name ending in .npz")
         if not bf.mode_shapes:
             raise InputError(f"--exudyn: {args.body} does not store full mode shapes, which Exudyn's markers read; "
                              "add mode_shapes = true under [options]")
+    from cli.commands.common import check_fe_places
+
+    check_fe_places((out, "-o"), (args.exudyn, "--exudyn"))
     return bf, out
 
 

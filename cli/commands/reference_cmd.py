@@ -41,6 +41,9 @@ def run(args) -> int:
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: results are HDF5; give a name ending in .h5")
     case = load_case(args.case, parse_overrides(args.set, example="analysis.steps=20"))
+    from cli.commands.common import check_fe_places
+
+    check_fe_places((out, "-o"))
     con.progress(f"{args.case}: {case.analysis}, building the model on {comm.size} rank(s)")
     model = build_model(case, comm)
     model.output_path = out

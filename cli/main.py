@@ -56,6 +56,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     previous = _raise_on_sigterm()
+    _one_line_warnings(args.command)
     try:
         return int(args.run(args) or 0)
     except KeyboardInterrupt as exc:
@@ -72,6 +73,16 @@ def main(argv=None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _one_line_warnings(command: str) -> None:
+    """Warnings (poor cells, a recomputed cache entry, ...) as one line each: `nomo CMD: warning: ...`."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"nomo {command}: warning: {message}", file=file or sys.stderr, flush=True)
+
+    warnings.showwarning = show
 
 
 def _raise_on_sigterm():

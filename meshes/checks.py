@@ -41,6 +41,19 @@ from core.errors import InputError, MeshError
 
 QUALITY_MEASURE = "scaled Jacobian"
 DEFAULT_MIN_QUALITY = 1e-3
+#: below this worst scaled Jacobian a mesh is accepted with a warning: the element stiffness of a cell of
+#: quality q is conditioned about 1/q² worse than a well-shaped cell's (400× at 0.05), and curved (order-2)
+#: cells this distorted can defeat the pull-back of point evaluation and XDMF output
+POOR_QUALITY = 0.05
+
+
+def quality_warning(report, source: str = "mesh") -> str | None:
+    """The warning for a mesh whose worst cell is poor (below POOR_QUALITY but accepted), else None."""
+    worst = getattr(report, "worst_quality", float("nan"))
+    if not worst < POOR_QUALITY:
+        return None
+    return (f"{source}: poorly shaped cells: worst {QUALITY_MEASURE} {worst:.3g} (below {POOR_QUALITY:g}); results "
+            "there are less accurate and curved cells may fail in output: remesh with a smaller size, or order 1")
 
 
 @dataclass(frozen=True)

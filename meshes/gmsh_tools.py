@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import gmsh
 
-from core.errors import MeshError
+from core.errors import InputError, MeshError
 from meshes.options import MeshOptions
 
 
@@ -62,8 +62,46 @@ def refine_near_surfaces(surfaces: Iterable[int], size: float, factor: float, di
     gmsh.model.mesh.field.setAsBackgroundMesh(thr)
 
 
+#: the most cells a mesh may be estimated to get before meshing starts (a 3-D mesh of 2e7 quadratic cells
+#: holds about 1e8 DOFs: far beyond what one machine factorises, and gmsh alone would take hours)
+MAX_CELLS = 2e7
+#: cells per size³ of volume: hexahedra 1; tetrahedra about 6 (a cube of edge h splits into 5-6 tets)
+CELLS_PER_SIZE3 = {True: 1.0, False: 6.0}
+
+
+def estimated_cells(size: float, hex: bool) -> tuple[float, float, float]:
+    """(estimated cells, volume m³, largest extent m) of the current model's volumes meshed at ``size``."""
+    volume = 0.0
+    for dim, tag in gmsh.model.getEntities(3):
+        try:
+            volume += gmsh.model.occ.getMass(dim, tag)
+        except Exception:  # noqa: BLE001 - a built-in-kernel entity: its bounding box bounds it
+            x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(dim, tag)
+            volume += (x1 - x0) * (y1 - y0) * (z1 - z0)
+    x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(-1, -1)
+    return CELLS_PER_SIZE3[bool(hex)] * volume / size ** 3, volume, max(x1 - x0, y1 - y0, z1 - z0)
+
+
+def check_size(options: MeshOptions) -> None:
+    """Before meshing: InputError when ``options.size`` would give more than MAX_CELLS cells (an estimate)."""
+    if options.size is None or not gmsh.model.getEntities(3):
+        return
+    n, volume, extent = estimated_cells(options.size, options.hex)
+    if n > MAX_CELLS:
+        raise InputError(f"mesh option `size` = {options.size:g} m: about {n:.2g} cells ({volume:.3g} m³ / size³), "
+                         f"more than the {MAX_CELLS:.0e} this machine can mesh and solve; give a larger size "
+                         f"(e.g. size = {options.size * (n / MAX_CELLS * 100) ** (1 / 3):.3g} for about 1 % of the limit)")
+    if options.size > extent:
+        import warnings
+
+        warnings.warn(f"mesh option `size` = {options.size:g} m exceeds the body's largest extent {extent:.3g} m: "
+                      f"a mesh of a few cells whose shape is poor (check `nomo info`); give a size below the "
+                      f"body's smallest dimension", stacklevel=2)
+
+
 def generate(options: MeshOptions) -> None:
-    """Generate the 3D mesh and raise it to the requested geometry order."""
+    """Generate the 3D mesh and raise it to the requested geometry order (the size checked first: check_size)."""
+    check_size(options)
     if options.hex:
         gmsh.option.setNumber("Mesh.RecombineAll", 0)  # recombination is set per extruded layer
     gmsh.model.mesh.generate(3)

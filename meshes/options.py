@@ -1,6 +1,7 @@
 """Meshing options shared by every builder."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from core.errors import InputError
@@ -24,13 +25,22 @@ class MeshOptions:
     refine: float = 0.5
 
     def __post_init__(self):
-        if self.size is not None and not (self.size > 0):
-            raise InputError(f"mesh option `size` = {self.size!r}: must be a positive length in m (e.g. --size 0.02)")
-        if self.order not in (1, 2):
+        # Types first: a TOML file can give any value (size = "coarse", hex = "yes"), the comparisons below
+        # would raise TypeError or read a string as true.
+        def is_number(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+        if self.size is not None and not (is_number(self.size) and math.isfinite(self.size) and self.size > 0):
+            raise InputError(f"mesh option `size` = {self.size!r}: must be a finite positive length in m "
+                             "(e.g. size = 0.02 in [mesh], --size 0.02)")
+        if not isinstance(self.hex, bool):
+            raise InputError(f"mesh option `hex` = {self.hex!r}: must be true or false (hex = true in [mesh], "
+                             "--hex / --tet)")
+        if isinstance(self.order, bool) or self.order not in (1, 2):
             raise InputError(f"mesh option `order` = {self.order!r}: must be 1 or 2 (geometry order of the elements)")
-        if int(self.layers) != self.layers or self.layers < 1:
+        if not is_number(self.layers) or int(self.layers) != self.layers or self.layers < 1:
             raise InputError(f"mesh option `layers` = {self.layers!r}: must be a whole number >= 1")
-        if not (0 < self.refine <= 1):
+        if not is_number(self.refine) or not (0 < self.refine <= 1):
             raise InputError(f"mesh option `refine` = {self.refine!r}: must lie in (0, 1] (1 = no local refinement)")
 
     def with_(self, **changes) -> "MeshOptions":

@@ -84,6 +84,13 @@ def from_gmsh_model(comm, build, source: str = "", required_surfaces=(), check: 
             return _physical_names(gmsh) + (report,)
 
         volumes, surfaces, report = run_on_root(comm, root_work, error_type=MeshError)  # every rank raises
+        from meshes.checks import quality_warning
+
+        poor = quality_warning(report, source or "mesh")
+        if poor and comm.rank == 0:           # before any solve on it (nomo info, modes, reference, reduce)
+            import warnings
+
+            warnings.warn(poor, stacklevel=2)
         import gmsh as _g
 
         mesh, cell_tags, facet_tags = dfx.model_to_mesh(_g.model if comm.rank == 0 else None, comm, 0, gdim=3)

@@ -181,6 +181,7 @@ def parse_case(raw: dict, source: str = "case") -> Case:
         if mesh.builder not in registry.BUILDERS:
             raise InputError(f"{src}: [mesh] builder = '{mesh.builder}' is unknown (builders: {', '.join(registry.BUILDERS)})")
         registry.validate(mesh.builder, mesh.params)
+        registry.mesh_options(mesh.builder, mesh, where=f"{src}: [mesh]")   # types too: size = "coarse", hex = "yes"
 
     element = raw.get("element", {})
     _known(src, element, ("degree",), "[element]")
@@ -193,6 +194,10 @@ def parse_case(raw: dict, source: str = "case") -> Case:
         raise InputError(f"{src}: [materials] must map volume names to materials, e.g. steel = \"E=210e9,nu=0.3,rho=7850\"")
     materials = {}
     for vol, spec in mats.items():
+        if not isinstance(spec, (str, dict)):
+            raise InputError(f"{src}: [materials] {vol} = {spec!r}: give a library name or explicit values, e.g. "
+                             f"{vol} = \"steel\" or {vol} = \"E=210e9,nu=0.3,rho=7850\" (or a table "
+                             f"{{E = 210e9, nu = 0.3, rho = 7850}})")
         try:
             materials[vol] = material(spec if isinstance(spec, str) else ",".join(f"{k}={v}" for k, v in spec.items()))
         except InputError as exc:
@@ -247,6 +252,11 @@ def parse_case(raw: dict, source: str = "case") -> Case:
     # Keys directly in [analysis] (and --set analysis.KEY=...) override the sub-table.
     options = dict(an.get(an["type"], {})) if isinstance(an.get(an["type"]), dict) else {}
     options.update({k: v for k, v in an.items() if k != "type" and not (k in ANALYSES and isinstance(v, dict))})
+    if an["type"] == "linear_static" and options:
+        # the other analyses check their options (reference/analyses/*): linear_static has none
+        raise InputError(f"{src}: [analysis] {', '.join(sorted(options))}: linear_static takes no options "
+                         f"(only type = \"linear_static\"); remove {'it' if len(options) == 1 else 'them'} or choose "
+                         f"another type ({', '.join(ANALYSES)})")
     prescribed = _parse_prescribed(src, raw.get("prescribed") or [], interfaces, supports, an["type"])
     return Case(src, mesh, degree, materials, interfaces, tuple(supports), tuple(loads), an["type"], options, raw,
                 prescribed)

@@ -47,6 +47,7 @@ def run(args) -> int:
 
 def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
     """Counts, physical groups with areas and volumes, masses, quality of a mesh file."""
+    from meshes.checks import quality_warning
     from reference import dolfinx_compat as dfx
     from reference.body_mesh import read_msh
     from reference.elasticity import elastic_body, surface_areas, volume_and_mass
@@ -73,7 +74,8 @@ def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
                            "material": mats[name]} for name, tag in body.volumes.items()},
         "surfaces": {name: {"tag": tag, "area_m2": areas[name]} for name, tag in body.surfaces.items()},
         "mass_kg": sum(v[1] for v in vm.values()),
-        "quality": {"measure": rep.quality_measure, "worst": rep.worst_quality},
+        "quality": {"measure": rep.quality_measure, "worst": rep.worst_quality,
+                    "warning": quality_warning(rep, path)},
         "dolfinx": dfx.VERSION,
     }
 

@@ -48,6 +48,13 @@ def run(args) -> int:
     options = registry.mesh_options(args.name, args)     # --size, --order, --hex/--tet, --layers, --refine
     con.progress(f"meshing {args.name} ({'hexahedra' if options.hex else 'tetrahedra'}, order {options.order})")
     report = registry.write_mesh(args.name, options, params, args.output)
+    from meshes.checks import quality_warning
+
+    poor = quality_warning(report, args.output)
+    if poor:
+        import warnings
+
+        warnings.warn(poor, stacklevel=1)
     con.out(f"{args.output}: {report.n_nodes} nodes, {report.n_cells} {report.cell_type} cells, "
             f"order {report.order}; volumes: {', '.join(report.volumes)}; surfaces: {', '.join(report.surfaces)}")
     return 0

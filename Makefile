@@ -21,7 +21,7 @@ XDIST := $(if $(filter-out 0 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile,)
 # two OpenBLAS threads each oversubscribe the 2 cores (make test-portability tests 1 and 2 threads on purpose).
 BLAS1 := $(if $(XDIST),OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1},)
 
-.PHONY: all setup deb venv demo test test-mpi test-slow test-portability lint bench clean
+.PHONY: all setup deb venv demo test test-hard test-mpi test-slow test-portability lint bench clean
 
 all: test
 
@@ -71,6 +71,11 @@ test: setup
 # The long runs the default suite leaves out (each builds its own inputs); CI runs them on the host release.
 test-slow: setup
 	$(BLAS1) $(PY) -m pytest -m slow $(XDIST) $(PYTEST_ARGS)
+
+# The hard cases (tests/hard: faults, input limits, awkward numerics; README "What the hard cases guarantee"):
+# all of them, the slow ones included (the fast ones also run in `make test`).
+test-hard: setup
+	$(BLAS1) $(PY) -m pytest -m 'slow or not slow' $(XDIST) tests/hard $(PYTEST_ARGS)
 
 # The MPI-relevant tests: tests/parallel in one `mpirun -n 2` (every rank runs every test on COMM_WORLD:
 # collectives, distributed solves, rank-0 errors), then the tests that compare 2 ranks with 1 (marker

@@ -101,7 +101,8 @@ def run(args) -> int:
         con.out(f"wall time {con.elapsed():.2f} s on {comm.size} rank(s)")
     if shapes_error:
         raise OutputError(f"the mode shapes were not written ({shapes_error}); the frequencies above are complete. "
-                          "Rerun with --no-shapes to skip them, or use an order-1 mesh (nomo mesh --order 1)")
+                          "Rerun with --no-shapes to skip them, with -o in a place with room, or (a badly curved order-2 "
+                          "cell, see `nomo info`) remesh finer or with --order 1")
     return 0
 
 

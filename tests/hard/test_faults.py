@@ -43,7 +43,7 @@ def nomo_env(args, env_changes: dict, drop=()):
 
 
 # ------------------------------------------------------------------------------------------- a full disk
-@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=[pytest.mark.mpi, pytest.mark.slow])])
 def test_full_disk_during_reduce(tmp_path, full_folder, ranks):
     """`nomo reduce -o FULL/body.h5` on a disk with 16 kB free: before, PETSc signal 11 and MPI_ABORT (exit 59)
     from closing the half-written HDF5 file, and a temporary left. Now: exit 1, one line naming the file, the
@@ -92,8 +92,8 @@ eigen = 10
 
 @pytest.mark.parametrize("wait_for, sig, code", [
     ("mesh and interfaces", signal.SIGINT, 130),      # inside gmsh, which sets SIGINT to SIG_DFL when imported
-    ("assembled K and M", signal.SIGINT, 130),
-    ("eigenmodes:", signal.SIGTERM, 143),
+    pytest.param("assembled K and M", signal.SIGINT, 130, marks=pytest.mark.slow),
+    pytest.param("eigenmodes:", signal.SIGTERM, 143, marks=pytest.mark.slow),
 ])
 def test_signals_during_reduce(tmp_path, wait_for, sig, code):
     """Ctrl-C during `nomo reduce` printed a 25-line traceback (and killed the process outright while gmsh

@@ -30,9 +30,10 @@ def test_more_modes_than_the_dofs_allow(bar_msh):
     most = min(BAR_DOFS // 2, BAR_DOFS - 15)
     assert f"--n = 1006: the body has {BAR_DOFS} DOFs, enough for at most {most} modes" in proc.stderr
     assert "lower --n" in proc.stderr and "did not converge" not in proc.stderr and "iteration" not in proc.stderr
-    # the largest count allowed is solved (the six rigid modes count towards the basis)
-    ok = run_nomo(["modes", bar_msh, "--n", str(most - 6), "--no-shapes", "--json"], check=False)
-    assert ok.returncode == 0, ok.stderr
+    # the bound itself: the largest count is accepted, one more is not
+    mode_count("--n", most, BAR_DOFS, "lower --n")
+    with pytest.raises(InputError, match="enough for at most"):
+        mode_count("--n", most + 1, BAR_DOFS, "lower --n")
 
 
 def test_a_body_file_asking_for_100000_eigenmodes(tmp_path):
@@ -69,7 +70,7 @@ def test_mesh_sizes_that_give_unbounded_meshes():
     (('steel = "E=210e9,nu=0.3,rho=7850"', "steel = 7850"),
      "[materials] steel = 7850: give a library name or explicit values"),
 ])
-@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=pytest.mark.mpi)])
+@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=[pytest.mark.mpi, pytest.mark.slow])])
 def test_wrong_toml_types(tmp_path, edit, match, ranks):
     """`size = "coarse"` crashed with a TypeError, `steel = 7850` under [materials] with an AttributeError
     (once per rank under MPI), `hex = "yes"` read as true. Now each is an input error (exit 2) naming the key,
@@ -81,7 +82,8 @@ def test_wrong_toml_types(tmp_path, edit, match, ranks):
     assert "Traceback" not in proc.stderr and "building the model" not in proc.stderr
 
 
-@pytest.mark.parametrize("analysis", ["linear_static", "prestressed", "buckling", "nonlinear_static", "transient"])
+@pytest.mark.parametrize("analysis", ["linear_static"] + [
+    pytest.param(a, marks=pytest.mark.slow) for a in ("prestressed", "buckling", "nonlinear_static", "transient")])
 def test_unknown_analysis_keys_in_every_analysis(tmp_path, analysis):
     """`analysis.stepz=3` was accepted by linear_static (exit 0). Now every analysis rejects a key it does not
     know, naming it (exit 2); linear_static at once, when the case is read."""

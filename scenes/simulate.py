@@ -88,9 +88,12 @@ def ensure_modal_data(plan, comm, progress=None) -> dict:
     say = progress or (lambda msg: None)
     paths, done = {}, set()
     todo = [b for b in plan.bodies if b.kind == "flexible"]
-    if any(not b.modal_data.cached for b in todo):
+    if any(not b.modal_data.cached for b in todo):       # before any reduction: the places it writes to
+        from reference.dolfinx_compat import check_jit_cache
+
         run_on_root(comm, lambda: check_output_folder(plan.cache, f"cache folder '{plan.cache}'", create=True),
                     what="checking the cache folder", error_type=InputError)
+        check_jit_cache()
     for b in todo:
         art = b.modal_data
         paths[b.body] = art.path

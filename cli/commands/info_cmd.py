@@ -52,6 +52,7 @@ def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
     from reference.body_mesh import read_msh
     from reference.elasticity import elastic_body, surface_areas, volume_and_mass
 
+    dfx.check_jit_cache()                 # the volumes and masses compile forms
     body = read_msh(path, comm)
     rep = body.report
     dofs = {}

@@ -176,14 +176,16 @@ def test_sigkill_mid_write_leaves_nothing_that_nothing_cleans(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------- unwritable places
-def test_unwritable_home_names_home_and_the_cache_variable(tmp_path, readonly_folder):
+@pytest.mark.parametrize("command", ["reduce", "simulate"])
+def test_unwritable_home_names_home_and_the_cache_variable(tmp_path, readonly_folder, command):
     """With HOME unwritable, every FE command died with a PermissionError traceback from the FFCx JIT cache.
     Now: exit 2 before the work, naming the JIT cache folder, HOME, XDG_CACHE_HOME and the fix."""
     body = write_bar(tmp_path)
-    proc = nomo_env(["reduce", body, "-o", tmp_path / "bar.h5"], {"HOME": str(readonly_folder)},
-                    drop=("XDG_CACHE_HOME",))
+    args = (["reduce", body, "-o", tmp_path / "bar.h5"] if command == "reduce" else
+            ["simulate", write_scene(tmp_path), "-o", tmp_path / "out", "--cache", tmp_path / "cache"])
+    proc = nomo_env(args, {"HOME": str(readonly_folder)}, drop=("XDG_CACHE_HOME",))
     clean_failure(proc, 2, "DOLFINx JIT cache folder", f"HOME={readonly_folder}", "set XDG_CACHE_HOME (or HOME)")
-    assert "assembled" not in proc.stderr and not (tmp_path / "bar.h5").exists()
+    assert "assembled" not in proc.stderr and "reducing" not in proc.stderr and not (tmp_path / "bar.h5").exists()
 
 
 def _commands(tmp_path, ro):

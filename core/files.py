@@ -88,7 +88,11 @@ def remove_stale_temporaries(folder: str) -> list[str]:
 
 def write_error(path: str, exc: OSError, size: int | None = None) -> OutputError:
     """The OutputError for an OSError raised while writing ``path`` (a full disk, a refused write)."""
-    folder = os.path.dirname(os.path.abspath(path))
+    path = os.path.abspath(path)
+    folder = os.path.dirname(path)
+    if os.path.basename(folder).startswith(".") and _OWNER.search(os.path.basename(folder)):
+        folder = os.path.dirname(folder)               # a staged file: name its destination
+        path = os.path.join(folder, os.path.basename(path))
     if exc.errno in _FULL:
         try:
             free = shutil.disk_usage(folder).free

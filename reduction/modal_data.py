@@ -15,7 +15,6 @@ the global numbering of the run that wrote the file.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import re
@@ -25,6 +24,7 @@ import numpy as np
 
 from core.errors import InputError
 from core.files import write_bytes
+from reference.hdf5_files import hdf5_image, hdf5_in_memory
 
 SCHEMA_NAME = "nomo-modal"
 SCHEMA_VERSION = 1
@@ -171,24 +171,6 @@ def write_modal_data(path: str, data: ModalData, cache_key: str | None = None) -
             f.attrs[CACHE_KEY_ATTR] = str(cache_key)
         image = hdf5_image(f)
     write_bytes(path, image, prefix=".nomo-modal-")
-
-
-@contextlib.contextmanager
-def hdf5_in_memory():
-    """An h5py File held in memory only (the ``core`` driver without a backing store); see :func:`hdf5_image`."""
-    import h5py
-
-    f = h5py.File(f"nomo-in-memory-{id(object())}.h5", "w", driver="core", backing_store=False)
-    try:
-        yield f
-    finally:
-        f.close()
-
-
-def hdf5_image(f) -> bytes:
-    """The bytes of the in-memory HDF5 file ``f`` (hdf5_in_memory), to be written with core.files.write_bytes."""
-    f.flush()
-    return bytes(f.id.get_file_image())
 
 
 def cache_entry_state(path: str, cache_key: str) -> tuple[str, str]:

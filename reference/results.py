@@ -47,9 +47,9 @@ def write_results(path: str, result: AnalysisResult, meta: dict) -> None:
 
     Numbers and strings of ``meta`` as they are, anything else as JSON.
     """
-    import h5py
+    from reference.hdf5_files import write_hdf5
 
-    with h5py.File(path, "w") as f:
+    def fill(f):
         f.attrs["schema"] = SCHEMA
         f.attrs["analysis"] = result.analysis
         f.attrs["units"] = "SI: m, rad, N, N*m, s"
@@ -66,6 +66,8 @@ def write_results(path: str, result: AnalysisResult, meta: dict) -> None:
         e = f.create_group("extra")
         for k, v in result.extra.items():
             e.create_dataset(k, data=np.asarray(v))
+
+    write_hdf5(path, fill)      # built in memory: a full disk is an OutputError, not a crash
 
 
 def read_results(path: str) -> dict:

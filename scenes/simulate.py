@@ -450,7 +450,7 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
     import json
 
     from core.files import staged_files, write_error
-    from reduction.modal_data import hdf5_image, hdf5_in_memory
+    from reference.hdf5_files import hdf5_image, hdf5_in_memory
 
     setup, res = outcome.setup, outcome.result
     names = list(setup.outputs)

@@ -3,7 +3,7 @@
 * ``mount_tmpfs(name, size, readonly)``: a real tmpfs mounted in the test's tmp_path (a disk that fills up,
   a read-only file system; root is not stopped by permission bits, so a read-only mount is the one honest
   way to refuse a write to root). Skips where mounting is not allowed (no CAP_SYS_ADMIN).
-* ``full_folder``: a 600 kB tmpfs filled to 16 kB of free space (smaller than any modal data file).
+* ``full_folder``: a 600 kB tmpfs filled to 4 kB of free space (less than any result file).
 * ``readonly_folder``: a folder that refuses new files (a read-only tmpfs as root, mode 0555 otherwise).
 
 Nothing here is global: the fixtures are used by name in this folder only.
@@ -15,7 +15,7 @@ import subprocess
 
 import pytest
 
-FREE_LEFT = 16 * 1024    # bytes left on the full disk: room for a temporary name, not for a modal data file
+FREE_LEFT = 4 * 1024     # bytes left on the full disk: room for temporary names, not for a result file
 
 
 @pytest.fixture
@@ -40,7 +40,7 @@ def mount_tmpfs(tmp_path):
 
 @pytest.fixture
 def full_folder(mount_tmpfs):
-    """A folder on a 600 kB tmpfs with FREE_LEFT bytes free."""
+    """A folder on a 600 kB tmpfs with FREE_LEFT bytes free (smaller than the bar's result file, 14 kB)."""
     path = mount_tmpfs("full")
     filler = path / "filler"
     with open(filler, "wb") as fh:

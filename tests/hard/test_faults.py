@@ -43,14 +43,16 @@ def nomo_env(args, env_changes: dict, drop=()):
 
 
 # ------------------------------------------------------------------------------------------- a full disk
-@pytest.mark.parametrize("ranks", [1, pytest.param(2, marks=[pytest.mark.mpi, pytest.mark.slow])])
-def test_full_disk_during_reduce(tmp_path, full_folder, ranks):
-    """`nomo reduce -o FULL/body.h5` on a disk with 16 kB free: before, PETSc signal 11 and MPI_ABORT (exit 59)
-    from closing the half-written HDF5 file, and a temporary left. Now: exit 1, one line naming the file, the
-    space and the fix, and nothing left on the disk."""
-    body = write_bar(tmp_path)
-    proc = run_nomo(["reduce", body, "-o", full_folder / "body.h5", "--quiet"], ranks=ranks, check=False)
-    clean_failure(proc, 1, f"writing {full_folder / 'body.h5'}: no space left on the device",
+@pytest.mark.parametrize("command, ranks", [
+    ("reduce", 1), pytest.param("reduce", 2, marks=[pytest.mark.mpi, pytest.mark.slow]), ("reference", 1)])
+def test_full_disk_during_reduce_and_reference(tmp_path, full_folder, command, ranks):
+    """`nomo reduce -o FULL/body.h5` (or `nomo reference`) on a disk with 4 kB free: before, PETSc signal 11
+    and MPI_ABORT (exit 59) from closing the half-written HDF5 file, and a temporary left. Now: exit 1, one
+    line naming the file, the space and the fix, and nothing left on the disk."""
+    name = "body.h5" if command == "reduce" else "case.h5"
+    src = write_bar(tmp_path) if command == "reduce" else write_case(tmp_path)
+    proc = run_nomo([command, src, "-o", full_folder / name, "--quiet"], ranks=ranks, check=False)
+    clean_failure(proc, 1, f"writing {full_folder / name}: no space left on the device",
                   "free space there or write to another folder")
     assert sorted(os.listdir(full_folder)) == ["filler"], "no destination and no temporary may be left"
 

@@ -28,6 +28,11 @@ _V09 = VERSION >= (0, 9, 0)
 _V010 = VERSION >= (0, 10, 0)
 SCALAR = PETSc.ScalarType
 
+# FFCx 0.9 calls logging.captureWarnings(True) when imported: every warnings.warn (nomo's warnings about
+# poor cells, a recomputed cache entry) then goes to the "py.warnings" logger, where nothing prints it.
+# Give warnings back to the warnings module (and to the display `nomo` installed before this import).
+logging.captureWarnings(False)
+
 if VERSION < (0, 9, 0):
     # The 0.5 JIT logs every compiler call at INFO level on the root logger.
     # ffcx calls logging.basicConfig() and setuptools' compiler log then reaches

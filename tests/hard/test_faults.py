@@ -72,8 +72,11 @@ def test_full_disk_during_the_cache_write_of_simulate(tmp_path, full_folder):
 # ------------------------------------------------------------------------------------------- signals
 def _interrupt(cmd_args, wait_for: str, sig, delay: float = 0.0):
     """Start `nomo CMD_ARGS`, send ``sig`` once a progress line contains ``wait_for``; (returncode, stderr)."""
+    # SIGINT as a terminal delivers it: a run started in the background of a shell (CI, `make test &`)
+    # inherits SIGINT ignored, and Python then keeps ignoring it
     proc = subprocess.Popen([sys.executable, "-m", "cli", *map(str, cmd_args)], cwd=ROOT, env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     for line in proc.stderr:
         seen.append(line)

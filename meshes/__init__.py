@@ -8,6 +8,7 @@ material in :mod:`reference.materials`) and one named physical surface per
 interface patch. This package knows gmsh only.
 """
 from core.errors import InputError, MeshError, NomoError
+from meshes import session as _session  # noqa: F401 - first import of gmsh, with Ctrl-C given back to Python
 from meshes.options import MeshOptions
 
 __all__ = ["InputError", "MeshError", "MeshOptions", "NomoError"]

@@ -13,6 +13,7 @@ raises when a topology connectivity is read before it is created.
 from __future__ import annotations
 
 import logging
+import sys
 
 import dolfinx
 import dolfinx.fem
@@ -32,6 +33,11 @@ SCALAR = PETSc.ScalarType
 # poor cells, a recomputed cache entry) then goes to the "py.warnings" logger, where nothing prints it.
 # Give warnings back to the warnings module (and to the display `nomo` installed before this import).
 logging.captureWarnings(False)
+
+if "gmsh" in sys.modules:   # DOLFINx's io imported gmsh, which sets SIGINT to SIG_DFL (see meshes.session)
+    from meshes.session import keep_ctrl_c
+
+    keep_ctrl_c()
 
 if VERSION < (0, 9, 0):
     # The 0.5 JIT logs every compiler call at INFO level on the root logger.

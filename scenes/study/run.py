@@ -27,7 +27,7 @@ import numpy as np
 from core.errors import InputError, NomoError
 from core.files import atomic_file
 from core.parallel import run_on_root
-from scenes.plan import content_hash, file_text, modal_data_key
+from scenes.plan import cache_entry_state, content_hash, file_text, modal_data_key
 
 __all__ = ["RESULT_SCHEMA", "run_study", "variant_path"]
 
@@ -120,15 +120,19 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
 
     bf = load_body_file(variant.body, variant.overrides)
     # Keyed as the scene plan keys its modal data: the same body and overrides give the same file name.
-    path = os.path.join(out_dir, "cache", f"{modal_data_key(bf, variant.overrides)[1]}.h5")
+    key = modal_data_key(bf, variant.overrides)[1]
+    path = os.path.join(out_dir, "cache", f"{key}.h5")
     t0 = time.perf_counter()
-    reduced_now = not os.path.isfile(path)
+    state, why = cache_entry_state(path, key)      # the entry must carry its content hash (scenes/plan.py)
+    reduced_now = state != "hit"
     if reduced_now:
+        if state == "bad":
+            say(f"  warning: cache entry {path} {why}: recomputing it")
         say(f"  reducing {os.path.basename(variant.body)} ({len(variant.overrides)} override(s)) -> {path}")
         red = reduce_body(bf, comm, progress=lambda msg: say(f"    {msg}"))
         def write(data=red.data):
             os.makedirs(os.path.dirname(path), exist_ok=True)
-            write_modal_data(path, data)
+            write_modal_data(path, data, cache_key=key)
         run_on_root(comm, write, what=f"writing {path}")
     once = time.perf_counter() - t0
 

@@ -17,7 +17,7 @@ import pytest
 
 from tests.conftest import ROOT, _env, run_nomo
 from tests.hard.conftest import litter
-from tests.hard.inputs import BAR_MESH, ROD, write_bar, write_case, write_scene
+from tests.hard.inputs import BAR_CASE, BAR_MESH, ROD, write_bar, write_case, write_scene
 
 pytestmark = pytest.mark.hard
 
@@ -308,3 +308,41 @@ def test_two_concurrent_runs_compute_a_reduction_once(tmp_path):
     assert reductions == 1, [err for _, err in results]
     a, b = (json.loads((tmp_path / f"out{k}" / "summary.json").read_text()) for k in (1, 2))
     assert a["final_joint_angles_deg"] == b["final_joint_angles_deg"]
+
+
+STUDY = """
+title = "bar: a tip load"
+[reference]
+cases = ["case.toml"]
+[outputs]
+points = ["tip"]
+[variants."4 em"]
+kind = "modal"
+body = "bar.toml"
+"""
+
+
+def test_a_study_recomputes_an_untrustworthy_cache_entry(tmp_path):
+    """A study's modal data cache was trusted by file name too: a truncated entry (a study killed while it
+    copied its cache, a disk that filled up) blocked the rerun. Now the entry carries its content hash and
+    the rerun reduces it again with a warning, giving the same tip motion."""
+    from mpi4py import MPI
+
+    from scenes.study.run import run_study, variant_path
+    from scenes.study.schema import load_study
+
+    write_bar(tmp_path)
+    write_case(tmp_path, BAR_CASE.replace('kind = "dirichlet"', 'kind = "interface"'))
+    (tmp_path / "study.toml").write_text(STUDY)
+    out = tmp_path / "out"
+    first = run_study(load_study(str(tmp_path / "study.toml")), str(out), comm=MPI.COMM_WORLD)
+    (entry,) = (out / "cache").glob("*.h5")
+    os.truncate(entry, os.path.getsize(entry) // 2)
+    os.remove(variant_path(str(out), "4 em"))
+    lines = []
+    again = run_study(load_study(str(tmp_path / "study.toml")), str(out), comm=MPI.COMM_WORLD, progress=lines.append)
+    (v1,), (v2,) = first["variants"], again["variants"]
+    assert v2["cost"]["reduced_in_this_run"] is True
+    assert any("truncated or corrupt" in line and "recomputing it" in line for line in lines), lines
+    # one process, the same inputs: the recomputed reduction repeats the first bit for bit
+    assert v2["errors"] == v1["errors"] and v2["error"] == v1["error"]

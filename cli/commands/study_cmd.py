@@ -14,7 +14,8 @@ def register(sub) -> None:
     p = sub.add_parser("study", help="nodal and modal variants against one reference: errors, costs, Pareto plot",
                        description="Runs the study's reference (each case's nodal analysis) and each variant once "
                                    "(nodal: the case with another analysis; modal: the body reduced once, then each "
-                                   "case solved on the reduced body), compares the interface motions and writes "
+                                   "case solved on the reduced body, or, in a transient study, the variant's scene "
+                                   "simulated), compares the interface motions (or their histories) and writes "
                                    "DIR/table.md, DIR/table.csv, DIR/pareto.png and DIR/summary.json. Each "
                                    "variant's result is kept in DIR/variants/: a rerun computes only what is "
                                    "missing or changed (docs/studies.md).")
@@ -38,7 +39,7 @@ def register(sub) -> None:
 def run(args) -> int:
     """`nomo study`: the study run on COMM_WORLD; the table printed (or the JSON summary)."""
     from scenes.library import resolve_study
-    from scenes.study.report import table_rows
+    from scenes.study.report import closing_lines, table_rows
     from scenes.study.run import run_study
     from scenes.study.schema import load_study
 
@@ -70,7 +71,10 @@ def run(args) -> int:
     for r in rows:
         con.out("  ".join(str(x).ljust(w) for x, w in zip(r, widths)))
     con.out(f"Pareto front: {', '.join(summary['pareto_front'])}")
+    for line in closing_lines(summary):
+        con.out(line)
     if summary["failed"]:
         con.out(f"failed: {', '.join(summary['failed'])} (summary.json has their errors)")
-    con.out(f"results: {out} (table.md, table.csv, pareto.png, summary.json)")
+    plots = ", ".join(summary.get("history_plots", []))
+    con.out(f"results: {out} (table.md, table.csv, pareto.png, summary.json{', ' + plots if plots else ''})")
     return 1 if summary["failed"] else 0

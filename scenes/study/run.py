@@ -28,16 +28,21 @@ from core.errors import InputError, NomoError
 from core.files import atomic_file
 from core.parallel import run_on_root
 from scenes.plan import content_hash, file_text, modal_data_key
+from scenes.study.memory import PeakMemory
 
-__all__ = ["RESULT_SCHEMA", "run_study", "variant_path"]
+__all__ = ["RESULT_SCHEMA", "run_study", "slug", "variant_path"]
 
 RESULT_SCHEMA = "nomo-study-variant/1"
 
 
+def slug(name: str) -> str:
+    """A variant's name as a file name (runs of other characters become one underscore)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "variant"
+
+
 def variant_path(out_dir: str, name: str) -> str:
     """The result file of variant ``name`` (the reference is ``reference``) under ``out_dir``."""
-    slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "variant"
-    return os.path.join(out_dir, "variants", f"{slug}.json")
+    return os.path.join(out_dir, "variants", f"{slug(name)}.json")
 
 
 def _hash(obj) -> str:
@@ -73,13 +78,23 @@ def _motions(result_motions: dict, points) -> dict:
 
 
 # ------------------------------------------------------------------------------- nodal
-def _run_nodal(study, case_path: str, overrides: dict, comm, say) -> dict:
-    """One case's nodal analysis: interface motions at the study's points, times, DOFs, iterations."""
+def _window(study) -> dict:
+    """The case overrides that cut a transient study's runs to its time window ([outputs] t_end)."""
+    return {"analysis.t_end": study.t_end} if study.t_end is not None else {}
+
+
+def _run_nodal(study, case_path: str, overrides: dict, comm, say, static: bool = False) -> dict:
+    """One case's nodal analysis: interface motions at the study's points, times, DOFs, iterations.
+
+    A transient analysis also gives the points' histories (``times`` s, ``histories`` {point: (n, 6)});
+    ``static``: the case's linear static solution on the same model too (``static`` motions: the
+    a-priori completeness of a transient study's modal variants is measured against it).
+    """
     from reference.analyses import runner
     from reference.case import load_case
     from reference.model import build_model
 
-    case = load_case(case_path, overrides)
+    case = load_case(case_path, {**overrides, **_window(study)})
     t0 = time.perf_counter()
     model = build_model(case, comm)
     model.K, model.M                         # assembled here (then cached): part of what is paid once
@@ -91,22 +106,29 @@ def _run_nodal(study, case_path: str, overrides: dict, comm, say) -> dict:
     motions = {p: final[p]["u"] + final[p]["rot"] for p in study.points}
     out = {"motions": _motions(motions, study.points), "once_s": t1 - t0, "run_s": t2 - t1,
            "n_dofs": int(model.n_dofs)}
+    if result.step_kind == "time":
+        out["times"] = [float(t) for t in result.steps]
+        out["histories"] = {p: np.asarray(result.histories[p], float).tolist() for p in study.points}
     for key in ("newton_iterations", "load_factor"):
         if key in result.summary:
             value = result.summary[key]
             out[key] = int(np.sum(value)) if key == "newton_iterations" else float(value)
+    if static:
+        lin = runner("linear_static")(model, progress=lambda msg: say(f"    {msg}")).final_interfaces()
+        out["static"] = _motions({p: lin[p]["u"] + lin[p]["rot"] for p in study.points}, study.points)
     return out
 
 
-def _nodal_variant(study, name: str, overrides: dict, comm, say) -> dict:
+def _nodal_variant(study, name: str, overrides: dict, comm, say, static: bool = False) -> dict:
     cases = {}
     for path in study.cases:
-        cases[os.path.basename(path)] = _run_nodal(study, path, overrides, comm, say)
+        cases[os.path.basename(path)] = _run_nodal(study, path, overrides, comm, say, static)
     cost = {"once_s": sum(c["once_s"] for c in cases.values()), "per_run_s": sum(c["run_s"] for c in cases.values()),
             "n_dofs": max(c["n_dofs"] for c in cases.values())}
     if any("newton_iterations" in c for c in cases.values()):
         cost["newton_iterations"] = sum(c.get("newton_iterations", 0) for c in cases.values())
-    return {"cases": {k: {"motions": c["motions"], "run_s": c["run_s"]} for k, c in cases.items()}, "cost": cost}
+    keep = ("motions", "run_s", "times", "histories", "static")
+    return {"cases": {k: {key: c[key] for key in keep if key in c} for k, c in cases.items()}, "cost": cost}
 
 
 # ------------------------------------------------------------------------------- modal
@@ -141,14 +163,75 @@ def _modal_variant(study, variant, out_dir: str, comm, say) -> dict:
             s = modal_static(data, case.supports, case.loads, source=case_path)
             out[os.path.basename(case_path)] = {"motions": _motions(s.motions, study.points),
                                                 "run_s": time.perf_counter() - t, "cond": s.cond}
-        freqs = data.frequencies_hz
-        return out, {"n_modes": int(data.n_modes), "f_max_hz": float(np.max(freqs)) if len(freqs) else None,
-                     "kinds": {k: int(sum(1 for x in data.kinds if x == k)) for k in sorted(set(data.kinds))}}
+        return out, _a_priori(data)
 
     cases, apriori = run_on_root(comm, solve_all, what=f"the modal static solves of {variant.name}")
     cost = {"once_s": once, "per_run_s": sum(c["run_s"] for c in cases.values()), "n_modes": apriori["n_modes"],
             "reduced_in_this_run": reduced_now, "modal_data": path}
     return {"cases": cases, "cost": cost, "a_priori": apriori}
+
+
+def _a_priori(data) -> dict:
+    """What the modal data says of its mode set before any run: modes by kind, the largest frequency kept."""
+    freqs = data.frequencies_hz
+    return {"n_modes": int(data.n_modes), "f_max_hz": float(np.max(freqs)) if len(freqs) else None,
+            "kinds": {k: int(sum(1 for x in data.kinds if x == k)) for k in sorted(set(data.kinds))}}
+
+
+def _scene_variant(study, variant, out_dir: str, comm, say) -> dict:
+    """A transient study's modal variant: its scene simulated over the study's window (`nomo simulate`).
+
+    The scene's flexible body takes the variant's [modes] and body-file overrides, the scene its
+    ``effects`` and step; the outputs are the points' markers in six components at every step, over
+    the reference case's time window and (unless the variant gives ``dt``) its step. The modal data
+    is cached in out_dir/cache/ by the plan's content hash, as `nomo simulate --cache` does; the
+    scene's files go to out_dir/runs/<variant>/.
+    """
+    from multibody.statics import modal_static
+    from reduction.modal_data import read_modal_data
+    from reference.case import load_case
+    from scenes.plan import make_plan
+    from scenes.run import run_scene
+    from scenes.simulate import load_scene_with
+
+    case = load_case(study.cases[0], {**study.reference_overrides, **_window(study)})
+    dt, t_end = float(case.options["dt"]), float(case.options["t_end"])
+    over = {"scene.t_end": t_end, "solver.dt": dt, "output.dt": dt, **variant.scene_overrides}
+    scene = load_scene_with(variant.scene, over, variant.overrides)
+    body = next(b.name for b in scene.bodies.values() if b.kind == "flexible")
+    over["output.markers"] = [{"marker": f"{body}.{p}", "quantities": ["x", "y", "z", "rx", "ry", "rz"]}
+                              for p in study.points]
+    cache = os.path.join(out_dir, "cache")
+    plan = make_plan(load_scene_with(variant.scene, over, variant.overrides), None, cache)
+    art = next(b.modal_data for b in plan.bodies if b.kind == "flexible")
+    reduced_now = not art.cached
+    runs = os.path.join(out_dir, "runs")
+    run_on_root(comm, lambda: os.makedirs(runs, exist_ok=True), what=f"creating {runs}")
+    run = run_scene(variant.scene, os.path.join(runs, slug(variant.name)),
+                    comm=comm, cache=cache, overrides=over, body_overrides=variant.overrides, plots=False,
+                    progress=lambda msg: say(f"    {msg}"))
+    held = run.outcome
+
+    def collect():
+        res = held.result
+        hist = np.column_stack([np.asarray(res.outputs[f"{body}.{p}.{q}"], float)
+                                for p in study.points for q in ("x", "y", "z", "rx", "ry", "rz")])
+        data = read_modal_data(art.path)
+        st = modal_static(data, case.supports, case.loads, source=study.cases[0])
+        return {"times": [float(t) for t in res.t],
+                "histories": {p: hist[:, 6 * k:6 * k + 6].tolist() for k, p in enumerate(study.points)},
+                "static": _motions(st.motions, study.points),
+                "motions": {p: hist[-1, 6 * k:6 * k + 6].tolist() for k, p in enumerate(study.points)}}, \
+            _a_priori(data)
+
+    hist, apriori = run_on_root(comm, collect, what=f"the histories of {variant.name}")
+    c = run.summary.get("counters", {})
+    name = os.path.basename(study.cases[0])
+    cost = {"once_s": run.reduction_s, "per_run_s": float(run.summary["wall_s"]), "n_modes": apriori["n_modes"],
+            "reduced_in_this_run": reduced_now, "modal_data": art.path, "steps": int(c.get("steps", 0)),
+            "newton_iterations": int(c.get("newton_iterations", 0))}
+    return {"cases": {name: {**hist, "run_s": cost["per_run_s"]}}, "cost": cost, "a_priori": apriori,
+            "scene_results": run.summary.get("files", [])}
 
 
 # ------------------------------------------------------------------------------- the study
@@ -188,23 +271,29 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
         results.update(_run_entries(study, entries[1:], 1, out_dir, comm, case_texts, say, collect))
     summary = summarise(study, results, wall_s=time.perf_counter() - t_start, ranks=comm.size)
     summary["parallel_variants"] = groups
-    run_on_root(comm, lambda: write_reports(summary, out_dir), what=f"writing the reports into {out_dir}")
+    run_on_root(comm, lambda: write_reports(summary, out_dir, results), what=f"writing the reports into {out_dir}")
     return summary
 
 
 def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dict, say, collect=False) -> dict:
     """Run (name, variant) entries (variant None: the reference) on ``comm``; {name: result} on every rank."""
+    from mpi4py import MPI
+
     results = {}
     n_total = len(study.variants)
     for i, (name, v) in enumerate(entries, start=first):
         path = variant_path(out_dir, name)
+        common = {"cases": case_texts, "points": list(study.points)}
+        if study.kind == "transient":         # the window, and the reference's overrides (its step, its model)
+            common.update({"t_end": study.t_end, "reference_overrides": study.reference_overrides})
         if v is None:
-            inputs = {"kind": "reference", "cases": case_texts, "points": list(study.points)}
+            inputs = {"kind": "reference", **common}
         elif v.kind == "nodal":
-            inputs = {"kind": "nodal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides}
+            inputs = {"kind": "nodal", **common, "overrides": v.overrides}
         else:
-            inputs = {"kind": "modal", "cases": case_texts, "points": list(study.points), "overrides": v.overrides,
-                      "body": file_text(v.body)}
+            inputs = {"kind": "modal", **common, "overrides": v.overrides, "body": file_text(v.body)}
+            if v.scene is not None:
+                inputs.update({"scene": file_text(v.scene), "scene_overrides": v.scene_overrides})
         h = _hash(inputs)
         stored = _cached(path, h)
         if stored is not None:
@@ -224,11 +313,16 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
         t0 = time.perf_counter()
         result = {"schema": RESULT_SCHEMA, "name": name, "kind": "reference" if v is None else v.kind,
                   "inputs_hash": h}
+        memory = PeakMemory()
+        memory.start()
         try:
             if v is None:
-                result.update(_nodal_variant(study, name, {}, comm, say))
+                result.update(_nodal_variant(study, name, study.reference_overrides, comm, say,
+                                             static=study.kind == "transient"))
             elif v.kind == "nodal":
                 result.update(_nodal_variant(study, name, v.overrides, comm, say))
+            elif v.scene is not None:
+                result.update(_scene_variant(study, v, out_dir, comm, say))
             else:
                 result.update(_modal_variant(study, v, out_dir, comm, say))
             result["status"] = "ok"
@@ -242,6 +336,10 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
             result.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                            "traceback": traceback.format_exc(limit=6)})
         result["wall_s"] = time.perf_counter() - t0
+        peak, source = memory.stop()
+        peak = comm.allreduce(peak, op=MPI.MAX)          # the largest over the ranks that ran it
+        if result["status"] == "ok":
+            result["cost"].update({"peak_mib": peak, "peak_memory": source})
         if result["status"] != "ok":
             say(f"    failed: {result['error']}")
         _write(comm, path, result)

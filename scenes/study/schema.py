@@ -20,22 +20,33 @@ re-run the case with another analysis type; modal variants reduce the body once 
 case on the reduced body (multibody.statics.modal_static). Everything is checked here, before any
 work, with errors that name the file, the key, the value and the fix; parsing needs neither PETSc
 nor DOLFINx. docs/studies.md documents the schema.
+
+A **transient study** has transient reference cases (one case: the scene models it) and compares
+time histories of the points' motions: [reference] set = {"analysis.nonlinear" = true} makes the
+case's linear transient a geometrically nonlinear reference; nodal variants re-run the case with
+analysis = "transient" and their overrides; modal variants run a scene (``scene``, whose one
+flexible body is the case's body) through the integrator with the variant's [modes], body-file
+overrides, ``effects`` and step ``dt``, over the reference's time window ([outputs] t_end).
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 
 from core.errors import InputError
 from core.input_checks import known_keys, read_toml
 
-__all__ = ["NODAL_ANALYSES", "Study", "Variant", "load_study", "parse_study"]
+__all__ = ["NODAL_ANALYSES", "TRANSIENT_ANALYSES", "Study", "Variant", "load_study", "parse_study"]
 
-TOP_KEYS = ("title", "reference", "outputs", "variants")
+TOP_KEYS = ("title", "reference", "outputs", "variants", "target")
 NODAL_ANALYSES = ("linear_static", "prestressed", "nonlinear_static")
+TRANSIENT_ANALYSES = ("transient",)
 KINDS = ("nodal", "modal")
 NODAL_KEYS = ("kind", "analysis", "set")
-MODAL_KEYS = ("kind", "body", "modes", "set")
+MODAL_KEYS = ("kind", "body", "modes", "set", "paper_error_percent")
+SCENE_MODAL_KEYS = ("kind", "scene", "modes", "set", "effects", "dt", "paper_error_percent")
 
 
 @dataclass(frozen=True)
@@ -44,8 +55,11 @@ class Variant:
 
     kind:      "nodal" (the case re-run with ``analysis``) or "modal" (``body`` reduced, then solved)
     analysis:  nodal: the [analysis] type it runs
-    body:      modal: the body file (absolute path)
+    body:      modal, static study: the body file (absolute path)
     overrides: nodal: case-file overrides; modal: body-file overrides, ``modes`` included as "modes"
+    scene:     modal, transient study: the scene file it simulates (absolute path)
+    scene_overrides: modal, transient study: the scene values it sets ({dotted key: value}: effects, solver.dt)
+    paper_error: the largest |error| in % the paper's Table 3 gives for this mode set (None: not in the paper)
     """
 
     name: str
@@ -53,6 +67,9 @@ class Variant:
     analysis: str | None = None
     body: str | None = None
     overrides: dict = field(default_factory=dict)
+    scene: str | None = None
+    scene_overrides: dict = field(default_factory=dict)
+    paper_error: float | None = None
 
 
 @dataclass(frozen=True)
@@ -65,10 +82,14 @@ class Study:
     points: tuple[str, ...]
     variants: tuple[Variant, ...]
     text: str = field(default="", repr=False)
+    kind: str = "static"              # "static" | "transient" (from the cases' analyses)
+    reference_overrides: dict = field(default_factory=dict)   # [reference] set: the reference's case overrides
+    t_end: float | None = None        # transient: the compared time window (s; None: the case's own)
+    target_speedup: float | None = None   # [target] speedup: the best modal variant's per-run speed-up asked for
 
     def without_variants(self) -> "Study":
         """The study with its reference only (``--reference-only``: a batch job's first step)."""
-        return Study(self.source, self.title, self.cases, self.points, (), self.text)
+        return dataclasses.replace(self, variants=())
 
     def only(self, names) -> "Study":
         """The study with the named variants only (``--only``); unknown names are an InputError."""
@@ -79,14 +100,28 @@ class Study:
         for n in names:
             if n not in known:
                 raise InputError(f"--only {n!r}: {self.source} has no variant of that name (variants: {', '.join(known)})")
-        return Study(self.source, self.title, self.cases, self.points,
-                     tuple(v for v in self.variants if v.name in names), self.text)
+        return dataclasses.replace(self, variants=tuple(v for v in self.variants if v.name in names))
 
 
 def load_study(path: str) -> Study:
     """Read and validate a study file (every case and body file it names is read and checked too)."""
     raw, text = read_toml(path, "study file")
     return parse_study(raw, source=path, text=text)
+
+
+def _number(src, where, key, value, *, positive=True) -> float:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (positive and value <= 0):
+        raise InputError(f"{src}: {where} {key} = {value!r}: must be a finite number" + (" > 0" if positive else ""))
+    return float(value)
+
+
+def _overrides(src, where, t, key="set") -> dict:
+    sets = t.get(key, {})
+    if not isinstance(sets, dict):
+        raise InputError(f"{src}: {where} {key} = {sets!r}: give a table of overrides, e.g. "
+                         f"{key} = {{\"mesh.size\" = 0.01}}")
+    return dict(sets)
 
 
 def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
@@ -101,7 +136,8 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
     if not isinstance(ref, dict):
         raise InputError(f"{src}: missing [reference] table: give cases = [\"CASE.toml\", ...], the nomo reference "
                          "case files whose analyses are the reference")
-    known_keys(src, ref, ("cases",), "[reference]")
+    known_keys(src, ref, ("cases", "set"), "[reference]")
+    ref_over = _overrides(src, "[reference]", ref)
     cases_arg = ref.get("cases")
     if not isinstance(cases_arg, list) or not cases_arg or not all(isinstance(c, str) for c in cases_arg):
         raise InputError(f"{src}: reference.cases = {cases_arg!r}: give a list of case files (relative to the study "
@@ -110,19 +146,30 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
     for c in cases_arg:
         path = os.path.normpath(os.path.join(base, c))
         try:
-            case = load_case(path)
+            case = load_case(path, ref_over)
         except InputError as exc:
-            raise InputError(f"{src}: reference.cases names '{c}': {exc}") from None
-        if case.analysis not in NODAL_ANALYSES:
-            raise InputError(f"{src}: reference.cases names '{c}', whose analysis is {case.analysis!r}; a static "
-                             f"study compares static solutions ({', '.join(NODAL_ANALYSES)})")
+            raise InputError(f"{src}: reference.cases names '{c}'" + (" (with [reference] set)" if ref_over else "")
+                             + f": {exc}") from None
+        if case.analysis not in NODAL_ANALYSES + TRANSIENT_ANALYSES:
+            raise InputError(f"{src}: reference.cases names '{c}', whose analysis is {case.analysis!r}; a study "
+                             f"compares static solutions ({', '.join(NODAL_ANALYSES)}) or transient histories "
+                             "(transient)")
         cases.append(path)
         parsed.append((c, case))
+    transient = [c for c, case in parsed if case.analysis in TRANSIENT_ANALYSES]
+    if transient and len(transient) != len(parsed):
+        raise InputError(f"{src}: reference.cases mixes transient ({', '.join(transient)}) and static cases; a study "
+                         "is either static or transient: give them in two studies")
+    kind = "transient" if transient else "static"
+    if kind == "transient" and len(parsed) != 1:
+        raise InputError(f"{src}: reference.cases = {cases_arg}: a transient study compares one case (its modal "
+                         "variants simulate one scene of it); give one case, or one study per case")
+    analyses = TRANSIENT_ANALYSES if kind == "transient" else NODAL_ANALYSES
     out = raw.get("outputs")
     if not isinstance(out, dict):
         raise InputError(f"{src}: missing [outputs] table: give points = [\"INTERFACE\", ...], the interfaces whose "
                          "motions are compared")
-    known_keys(src, out, ("points",), "[outputs]")
+    known_keys(src, out, ("points", "t_end"), "[outputs]")
     points = out.get("points")
     if not isinstance(points, list) or not points or not all(isinstance(p, str) for p in points):
         raise InputError(f"{src}: outputs.points = {points!r}: give a list of interface names, e.g. points = [\"p20\"]")
@@ -133,34 +180,66 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
             if p not in case.interfaces:
                 raise InputError(f"{src}: outputs.points names '{p}', which case '{c}' does not define "
                                  f"(interfaces: {', '.join(case.interfaces)})")
+    t_end = None
+    if "t_end" in out:
+        if kind != "transient":
+            raise InputError(f"{src}: outputs.t_end is the time window of a transient study; the cases here are "
+                             "static: remove it")
+        t_end = _number(src, "[outputs]", "t_end", out["t_end"])
+        case_t = parsed[0][1].options.get("t_end")
+        if isinstance(case_t, (int, float)) and t_end > case_t * (1 + 1e-12):
+            raise InputError(f"{src}: outputs.t_end = {t_end} s is after the case's t_end = {case_t} s; give at "
+                             "most the case's (the window is cut from it)")
+    window = {"analysis.t_end": t_end} if t_end is not None else {}
+    if window:
+        for c, _ in parsed:
+            load_case(os.path.normpath(os.path.join(base, c)), {**ref_over, **window})
+    target = raw.get("target", {})
+    if not isinstance(target, dict):
+        raise InputError(f"{src}: target = {target!r}: give a table, e.g. [target] speedup = 100.0")
+    known_keys(src, target, ("speedup",), "[target]")
+    speedup = _number(src, "[target]", "speedup", target["speedup"]) if "speedup" in target else None
+    if speedup is not None and kind != "transient":
+        raise InputError(f"{src}: [target] speedup is the per-run speed-up of a transient study's best modal "
+                         "variant over its reference; this study is static: remove it")
     table = raw.get("variants")
     if not isinstance(table, dict) or not table:
         raise InputError(f"{src}: no [variants.NAME] tables: give at least one, e.g. [variants.A] kind = \"nodal\", "
-                         "analysis = \"linear_static\"")
+                         f"analysis = \"{analyses[0]}\"")
     variants = []
     for name, t in table.items():
         where = f"[variants.{name}]" if name.isidentifier() else f'[variants."{name}"]'
         if not isinstance(t, dict):
             raise InputError(f"{src}: {where} must be a table with kind = \"nodal\" or \"modal\"")
-        kind = t.get("kind")
-        if kind not in KINDS:
-            raise InputError(f"{src}: {where} kind = {kind!r}: must be \"nodal\" (the case re-run with another "
+        vkind = t.get("kind")
+        if vkind not in KINDS:
+            raise InputError(f"{src}: {where} kind = {vkind!r}: must be \"nodal\" (the case re-run with another "
                              "analysis) or \"modal\" (a body file reduced, then solved)")
-        sets = t.get("set", {})
-        if not isinstance(sets, dict):
-            raise InputError(f"{src}: {where} set = {sets!r}: give a table of overrides, e.g. set = {{\"mesh.size\" = 0.01}}")
-        if kind == "nodal":
+        sets = _overrides(src, where, t)
+        if vkind == "nodal":
             known_keys(src, t, NODAL_KEYS, where)
             analysis = t.get("analysis")
-            if analysis not in NODAL_ANALYSES:
-                raise InputError(f"{src}: {where} analysis = {analysis!r}: must be one of {', '.join(NODAL_ANALYSES)}")
+            if analysis not in analyses:
+                raise InputError(f"{src}: {where} analysis = {analysis!r}: must be one of {', '.join(analyses)} "
+                                 f"(a {kind} study)")
             over = {"analysis.type": analysis, **sets}
             for c, _ in parsed:
                 try:
-                    load_case(os.path.normpath(os.path.join(base, c)), over)
+                    load_case(os.path.normpath(os.path.join(base, c)), {**over, **window})
                 except InputError as exc:
                     raise InputError(f"{src}: {where} on case '{c}': {exc}") from None
             variants.append(Variant(name, "nodal", analysis=analysis, overrides=over))
+            continue
+        over = dict(sets)
+        if "modes" in t:
+            if not isinstance(t["modes"], dict):
+                raise InputError(f"{src}: {where} modes = {t['modes']!r}: give the body file's [modes] keys as a "
+                                 "table, e.g. modes = {eigen = 10}")
+            over["modes"] = dict(t["modes"])
+        paper = (_number(src, where, "paper_error_percent", t["paper_error_percent"])
+                 if "paper_error_percent" in t else None)
+        if kind == "transient":
+            variants.append(_scene_variant(src, base, where, name, t, over, paper, parsed[0], points))
             continue
         known_keys(src, t, MODAL_KEYS, where)
         body = t.get("body")
@@ -168,29 +247,64 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
             raise InputError(f"{src}: {where} needs body = \"BODY.toml\", the body file to reduce (relative to the "
                              "study file)")
         body_path = os.path.normpath(os.path.join(base, body))
-        over = dict(sets)
-        if "modes" in t:
-            if not isinstance(t["modes"], dict):
-                raise InputError(f"{src}: {where} modes = {t['modes']!r}: give the body file's [modes] keys as a "
-                                 "table, e.g. modes = {eigen = 10}")
-            over["modes"] = dict(t["modes"])
         try:
             bf = load_body_file(body_path, over)
         except InputError as exc:
             raise InputError(f"{src}: {where} body '{body}': {exc}") from None
-        for c, case in parsed:
-            for s in case.supports:
-                if s.kind != "interface":
-                    raise InputError(f"{src}: {where}: case '{c}' holds '{s.interface}' by a Dirichlet support (every "
-                                     "node of the patch), which a reduced body cannot represent; give that support "
-                                     "kind = \"interface\" in the case (the patch's rigid fit) for a modal study")
-            for n in sorted(case.acted_on | set(points)):
-                mine, theirs = bf.case.interfaces.get(n), case.interfaces[n]
-                if not theirs.same_place(mine):
-                    raise InputError(f"{src}: {where}: case '{c}' uses interface '{n}' (surface '{theirs.surface}'), "
-                                     f"which body '{body}' "
-                                     + ("does not define" if mine is None else f"defines as surface '{mine.surface}'")
-                                     + "; the case's supports and loads act on the body's interfaces by name")
-        variants.append(Variant(name, "modal", body=body_path, overrides=over))
+        _check_body_fits(src, where, f"body '{body}'", bf, parsed, points)
+        variants.append(Variant(name, "modal", body=body_path, overrides=over, paper_error=paper))
     title = str(raw.get("title", os.path.splitext(os.path.basename(src))[0]))
-    return Study(src, title, tuple(cases), tuple(points), tuple(variants), text)
+    return Study(src, title, tuple(cases), tuple(points), tuple(variants), text, kind, ref_over, t_end, speedup)
+
+
+def _check_body_fits(src, where, what, bf, parsed, points) -> None:
+    """The cases' supports are interface supports and act, like their loads and the points, on ``bf``'s interfaces."""
+    for c, case in parsed:
+        for s in case.supports:
+            if s.kind != "interface":
+                raise InputError(f"{src}: {where}: case '{c}' holds '{s.interface}' by a Dirichlet support (every "
+                                 "node of the patch), which a reduced body cannot represent; give that support "
+                                 "kind = \"interface\" in the case (the patch's rigid fit) for a modal study")
+        for n in sorted(case.acted_on | set(points)):
+            mine, theirs = bf.case.interfaces.get(n), case.interfaces[n]
+            if not theirs.same_place(mine):
+                raise InputError(f"{src}: {where}: case '{c}' uses interface '{n}' (surface '{theirs.surface}'), "
+                                 f"which {what} "
+                                 + ("does not define" if mine is None else f"defines as surface '{mine.surface}'")
+                                 + "; the case's supports and loads act on the body's interfaces by name")
+
+
+def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, points) -> Variant:
+    """A transient study's modal variant: the scene, its one flexible body reduced with the variant's modes."""
+    from scenes.simulate import load_scene_with
+
+    known_keys(src, t, SCENE_MODAL_KEYS, where)
+    scene = t.get("scene")
+    if not isinstance(scene, str):
+        raise InputError(f"{src}: {where} needs scene = \"SCENE.toml\", the scene (relative to the study file) that "
+                         "models the case with the body as a flexible body; the variant's modes replace its mode set")
+    scene_path = os.path.normpath(os.path.join(base, scene))
+    if not os.path.isfile(scene_path):
+        raise InputError(f"{src}: {where} scene = '{scene}' does not exist (resolved: {scene_path})")
+    scene_over = {}
+    if "effects" in t:
+        eff = t["effects"]
+        if not isinstance(eff, list) or not all(isinstance(e, str) for e in eff):
+            raise InputError(f"{src}: {where} effects = {eff!r}: give the scene's effects as a list, e.g. "
+                             "[\"flexibility\", \"geometric_stiffening\"]")
+        scene_over["scene.effects"] = list(eff)
+    if "dt" in t:
+        scene_over["solver.dt"] = _number(src, where, "dt", t["dt"])
+        scene_over["output.dt"] = scene_over["solver.dt"]
+    try:
+        sc = load_scene_with(scene_path, scene_over, body_over)
+    except InputError as exc:
+        raise InputError(f"{src}: {where} scene '{scene}': {exc}") from None
+    flexible = [b for b in sc.bodies.values() if b.kind == "flexible"]
+    if len(flexible) != 1:
+        raise InputError(f"{src}: {where} scene '{scene}' has {len(flexible)} flexible bodies; a transient study "
+                         "compares the points of one flexible body: give a scene with exactly one")
+    body = flexible[0]
+    _check_body_fits(src, where, f"the body file of scene body '{body.name}'", body.resolved_file, [case_entry], points)
+    return Variant(name, "modal", body=body.body_file, overrides=body_over, scene=scene_path,
+                   scene_overrides=scene_over, paper_error=paper)

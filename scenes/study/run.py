@@ -83,12 +83,14 @@ def _window(study) -> dict:
     return {"analysis.t_end": study.t_end} if study.t_end is not None else {}
 
 
-def _run_nodal(study, case_path: str, overrides: dict, comm, say, static: bool = False) -> dict:
+def _run_nodal(study, case_path: str, overrides: dict, comm, say, static: bool = False, runs: str | None = None) -> dict:
     """One case's nodal analysis: interface motions at the study's points, times, DOFs, iterations.
 
     A transient analysis also gives the points' histories (``times`` s, ``histories`` {point: (n, 6)});
     ``static``: the case's linear static solution on the same model too (``static`` motions: the
-    a-priori completeness of a transient study's modal variants is measured against it).
+    a-priori completeness of a transient study's modal variants is measured against it). ``runs``:
+    the folder for what the analysis writes beside its result (a transient's field snapshots,
+    <runs>/<case>_fields.xdmf), so that a study writes nothing outside its results folder.
     """
     from reference.analyses import runner
     from reference.case import load_case
@@ -97,6 +99,9 @@ def _run_nodal(study, case_path: str, overrides: dict, comm, say, static: bool =
     case = load_case(case_path, {**overrides, **_window(study)})
     t0 = time.perf_counter()
     model = build_model(case, comm)
+    if runs is not None:
+        run_on_root(comm, lambda: os.makedirs(runs, exist_ok=True), what=f"creating {runs}")
+        model.output_path = os.path.join(runs, os.path.basename(case_path))
     model.K, model.M                         # assembled here (then cached): part of what is paid once
     t1 = time.perf_counter()
     say(f"  {os.path.basename(case_path)}: {case.analysis} on {model.n_dofs} DOFs")
@@ -119,10 +124,11 @@ def _run_nodal(study, case_path: str, overrides: dict, comm, say, static: bool =
     return out
 
 
-def _nodal_variant(study, name: str, overrides: dict, comm, say, static: bool = False) -> dict:
+def _nodal_variant(study, name: str, overrides: dict, comm, say, static: bool = False, out_dir: str = ".") -> dict:
     cases = {}
+    runs = os.path.join(out_dir, "runs", slug(name))
     for path in study.cases:
-        cases[os.path.basename(path)] = _run_nodal(study, path, overrides, comm, say, static)
+        cases[os.path.basename(path)] = _run_nodal(study, path, overrides, comm, say, static, runs)
     cost = {"once_s": sum(c["once_s"] for c in cases.values()), "per_run_s": sum(c["run_s"] for c in cases.values()),
             "n_dofs": max(c["n_dofs"] for c in cases.values())}
     if any("newton_iterations" in c for c in cases.values()):
@@ -318,9 +324,9 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
         try:
             if v is None:
                 result.update(_nodal_variant(study, name, study.reference_overrides, comm, say,
-                                             static=study.kind == "transient"))
+                                             static=study.kind == "transient", out_dir=out_dir))
             elif v.kind == "nodal":
-                result.update(_nodal_variant(study, name, v.overrides, comm, say))
+                result.update(_nodal_variant(study, name, v.overrides, comm, say, out_dir=out_dir))
             elif v.scene is not None:
                 result.update(_scene_variant(study, v, out_dir, comm, say))
             else:

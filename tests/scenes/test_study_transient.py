@@ -42,6 +42,7 @@ type = "transient"
 [analysis.transient]
 dt = 0.001
 t_end = 0.01
+field_every = 5
 """
 BODY = 'title = "study bar"\n' + BAR_MESH + '[modes]\neigen = 4\nfrm = ["root", "tip"]\nomega0 = 0.0\n'
 SCENE = """
@@ -183,6 +184,10 @@ def test_the_reports_and_the_verdict(studied):
     _, out, summary = studied
     for name in ("table.md", "table.csv", "pareto.png", "summary.json", "history_tipload_tip.png"):
         assert (out / name).is_file(), name
+    # the nodal runs' field snapshots stay in the results folder, not beside the case file
+    folder = out.parent
+    assert (out / "runs" / "reference" / "tipload_fields.xdmf").is_file()
+    assert not [n for n in os.listdir(folder) if "_fields" in n]
     table = (out / "table.md").read_text()
     assert "| tipload.toml | tip | modal | max|Δ|/peak % |" in table and "| tipload.toml | tip | modal | peak % |" in table
     best = summary["best_modal"]

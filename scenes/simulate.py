@@ -389,18 +389,29 @@ def summarise(setup: Setup, res, wall_s: float) -> dict:
             "wall_s": wall_s}
 
 
-def _hinge_spread(setup: Setup, res) -> dict | None:
-    """How far apart the latched hinges are: the largest spread (max − min over the hinges that latch at the
-    same angle) of their angles over the run, in degrees, and when it occurred."""
+def _latch_groups(setup: Setup, res) -> dict:
+    """{latch angle (deg): [hinge angle outputs]} of the hinges that latch at the same angle (two or more)."""
     groups = {}
     for latch in setup.latches.values():
         name = f"angle.{latch.joint.name}"
         if name in res.outputs:
             groups.setdefault(round(math.degrees(latch.angle), 6), []).append(name)
+    return {a: names for a, names in groups.items() if len(names) >= 2}
+
+
+def hinge_spread_history(setup: Setup, res) -> np.ndarray | None:
+    """The hinge spread at each output time (deg): the largest, over the groups of hinges that latch at the
+    same angle, of max − min of their angles; None without such a group (or without hinge_angles outputs)."""
+    spreads = [np.ptp(np.column_stack([res.outputs[n] for n in names]), axis=1)
+               for names in _latch_groups(setup, res).values()]
+    return np.max(spreads, axis=0) if spreads else None
+
+
+def _hinge_spread(setup: Setup, res) -> dict | None:
+    """How far apart the latched hinges are: the largest spread (max − min over the hinges that latch at the
+    same angle) of their angles over the run, in degrees, and when it occurred."""
     best = None
-    for angle, names in groups.items():
-        if len(names) < 2:
-            continue
+    for angle, names in _latch_groups(setup, res).items():
         A = np.column_stack([res.outputs[n] for n in names])
         s = A.max(axis=1) - A.min(axis=1)
         k = int(np.argmax(s))

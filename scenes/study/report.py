@@ -76,8 +76,87 @@ def _largest(e) -> float:
     return max([0.0] + [x for x in (e["translation"], e["rotation"]) if x is not None])
 
 
+def scene_errors(study, result: dict, reference: dict) -> dict:
+    """A scene study's run against the reference run (or a level against the one before).
+
+    markers: history_errors per marker; latch_times: per hinge the signed difference (s) and its
+    fraction of the reference's latch time (a hinge that latches in one run only: fraction 1);
+    cable_peaks: per cable the signed relative difference of the peak tension; hinge_spread: the
+    history error of the spread (max |Δs(t)| / max |s_ref(t)|). ``error``: the largest magnitude of
+    all these fractions (the markers' vector errors among them).
+    """
+    c, r = result["cases"]["scene"], reference["cases"]["scene"]
+    out = {"markers": {m: history_errors(c["times"], c["histories"][m], r["times"], r["histories"][m])
+                       for m in study.scene_outputs["markers"]}}
+    fractions = [_largest(e) for e in out["markers"].values()]
+    if "latch_times" in r:
+        lt = {}
+        for j, tr in r["latch_times"].items():
+            tv = c.get("latch_times", {}).get(j)
+            if tr is None and tv is None:
+                continue
+            if tr is None or tv is None:
+                lt[j] = {"reference_s": tr, "value_s": tv, "delta_s": None, "fraction": 1.0}
+            else:
+                lt[j] = {"reference_s": tr, "value_s": tv, "delta_s": tv - tr, "fraction": (tv - tr) / tr}
+            fractions.append(abs(lt[j]["fraction"]))
+        out["latch_times"] = lt
+    if "cable_peaks" in r:
+        cp = {n: (None if not pr else (c.get("cable_peaks", {}).get(n, 0.0) - pr) / pr)
+              for n, pr in r["cable_peaks"].items()}
+        fractions += [abs(x) for x in cp.values() if x is not None]
+        out["cable_peaks"] = cp
+    if r.get("hinge_spread") is not None and c.get("hinge_spread") is not None:
+        one = lambda h: np.column_stack([np.asarray(h, float)] + [np.zeros(len(h))] * 5)   # noqa: E731
+        e = history_errors(c["times"], one(c["hinge_spread"]), r["times"], one(r["hinge_spread"]))
+        out["hinge_spread"] = None if e["history_percent"][0] is None else e["history_percent"][0] / 100.0
+        if out["hinge_spread"] is not None:
+            fractions.append(out["hinge_spread"])
+    out["error"] = max(fractions, default=0.0)
+    return out
+
+
+def _summarise_scene(study, results: dict, *, wall_s: float, ranks: int) -> dict:
+    ref = results["reference"]
+    variants = []
+    for v in study.variants:
+        r = results[v.name]
+        entry = {"name": v.name, "kind": "scene", "scene_variant": v.scene_variant, "status": r["status"],
+                 "cost": r.get("cost", {}), "a_priori": {}, "from_earlier_run": bool(r.get("from_earlier_run")),
+                 "paper_error_percent": None}
+        if r["status"] != "ok":
+            entry["error_message"] = r.get("error")
+            variants.append(entry)
+            continue
+        try:
+            e = scene_errors(study, r, ref)
+        except ValueError as exc:
+            entry.update({"status": "failed", "error_message": f"{v.name}: {exc}"})
+            variants.append(entry)
+            continue
+        entry.update({"errors": {"scene": e}, "error": e["error"], "error_by_case": {"scene": e["error"]},
+                      "run_s_by_case": {"scene": float(r["cost"].get("per_run_s", np.nan))}})
+        variants.append(entry)
+    ok = [e for e in variants if e["status"] == "ok"]
+    front = [e["name"] for e in pareto_front(ok, lambda e: e["cost"].get("per_run_s", np.nan), lambda e: e["error"])]
+    rc = ref["cases"]["scene"]
+    ref_out = {"latch_times": rc.get("latch_times"), "cable_peaks": rc.get("cable_peaks"),
+               "hinge_spread_max_deg": None if rc.get("hinge_spread") is None else float(max(rc["hinge_spread"])),
+               "peaks": {m: np.abs(np.asarray(rc["histories"][m], float)).max(axis=0).tolist()
+                         for m in study.scene_outputs["markers"]}}
+    return {"schema": "nomo-study/1", "study": study.source, "title": study.title, "kind": "scene",
+            "scene": study.scene, "points": list(study.scene_outputs["markers"]), "cases": ["scene"],
+            "ranks": ranks, "wall_s": wall_s,
+            "reference": {"cases": {"scene": ref_out}, "cost": ref.get("cost", {}),
+                          "convergence": ref.get("convergence")},
+            "variants": variants, "pareto_front": front, "failed": [e["name"] for e in variants if e["status"] != "ok"],
+            "a_priori_tracking": None}
+
+
 def summarise(study, results: dict, *, wall_s: float, ranks: int) -> dict:
     """The machine-readable summary: reference values, each variant's errors and costs, the Pareto front."""
+    if study.kind == "scene":
+        return _summarise_scene(study, results, wall_s=wall_s, ranks=ranks)
     ref = results["reference"]
     transient = study.kind == "transient"
     variants = []
@@ -224,6 +303,8 @@ def table_rows(summary: dict):
     per variant, the history errors (max deviation over time / reference peak, %) with the vector
     errors and costs, then the signed peak errors (%); the reference's row gives its peaks.
     """
+    if summary.get("kind") == "scene":
+        return _scene_table_rows(summary)
     transient = summary.get("kind") == "transient"
     cost_head = ["once s", "per run s"] + (["speed-up"] if transient else []) + ["DOFs / modes", "Newton it",
                                                                                   "peak MiB"]
@@ -261,9 +342,51 @@ def table_rows(summary: dict):
     return header, rows
 
 
+def _scene_table_rows(summary: dict):
+    """A scene study's table: one row per run (the reference's levels, then the variants): its errors and costs."""
+    header = ["model", "scene variant", "dt s"] + [f"{m} |Δu|/|u|" for m in summary["points"]] \
+        + [f"{m} |Δφ|/|φ|" for m in summary["points"]] \
+        + ["latch Δt max s", "cable peak max %", "hinge spread %", "error", "once s", "per run s", "modes", "peak MiB"]
+    ref = summary["reference"]
+    rows = []
+    conv = ref.get("convergence") or {}
+    for lv in conv.get("levels", []):
+        ch = lv["change"]
+        rows.append([f"reference level {lv['level']}" + (" (the reference)" if lv["level"] == conv["reference_level"]
+                                                         else ""), str(lv["variant"] or ""), f"{lv['dt']:g}"]
+                    + [""] * (2 * len(summary["points"]) + 3)
+                    + ["" if ch is None else f"change {ch:.2e}", "", f"{lv['per_run_s']:.3g}", "", ""])
+    for e in summary["variants"]:
+        cost = e["cost"]
+        tail = [f"{cost.get('once_s', 0):.3g}", f"{cost.get('per_run_s', 0):.3g}", str(cost.get("n_modes", "")),
+                "" if cost.get("peak_mib") is None else f"{cost['peak_mib']:.0f}"]
+        if e["status"] != "ok":
+            rows.append([e["name"], str(e.get("scene_variant") or ""), f"{e['status']}: "
+                         + str(e.get("error_message", ""))[:60]] + [""] * (2 * len(summary["points"]) + 4) + tail)
+            continue
+        err = e["errors"]["scene"]
+        lat = [abs(x["delta_s"]) for x in err.get("latch_times", {}).values() if x["delta_s"] is not None]
+        cab = [abs(x) for x in err.get("cable_peaks", {}).values() if x is not None]
+        rows.append([e["name"], str(e.get("scene_variant") or ""), f"{cost.get('dt', 0):g}"]
+                    + [_vec(err["markers"][m]["translation"]) for m in summary["points"]]
+                    + [_vec(err["markers"][m]["rotation"]) for m in summary["points"]]
+                    + [f"{max(lat):.3g}" if lat else "—", f"{100 * max(cab):.3g}" if cab else "—",
+                       "—" if err.get("hinge_spread") is None else f"{100 * err['hinge_spread']:.3g}",
+                       f"{e['error']:.2e}"] + tail)
+    return header, rows
+
+
 def closing_lines(summary: dict) -> list[str]:
     """The study's verdict in words: the best modal variant against the target, which a-priori measure tracks."""
     lines = []
+    conv = summary.get("reference", {}).get("convergence")
+    if conv:
+        last = conv["levels"][-1]
+        lines.append(f"Reference: level {conv['reference_level']} of {len(conv['levels'])}, "
+                     + (f"converged (its outputs changed by {last['change']:.3g} from the level before, tolerance "
+                        f"{conv['tolerance']:g})" if conv["converged"] else
+                        f"NOT converged (the last level changed the outputs by {last['change']:.3g}, tolerance "
+                        f"{conv['tolerance']:g})"))
     b = summary.get("best_modal")
     if b:
         sp = "—" if b["speedup"] is None else f"{b['speedup']:.3g}x"
@@ -399,7 +522,7 @@ def write_reports(summary: dict, out_dir: str, results: dict | None = None) -> N
     history plots.
     """
     os.makedirs(out_dir, exist_ok=True)
-    if summary.get("kind") == "transient" and results is not None:
+    if summary.get("kind") in ("transient", "scene") and results is not None and summary["points"]:
         summary["history_plots"] = [os.path.basename(p) for p in _history_plots(summary, results, out_dir)]
     with atomic_file(os.path.join(out_dir, "summary.json")) as tmp:
         with open(tmp, "w", encoding="utf-8") as f:

@@ -240,6 +240,111 @@ def _scene_variant(study, variant, out_dir: str, comm, say) -> dict:
             "scene_results": run.summary.get("files", [])}
 
 
+# ------------------------------------------------------------------------------- scene studies
+SIX = ("x", "y", "z", "rx", "ry", "rz")
+
+
+def _scene_inputs(study, v) -> dict:
+    """What a scene study's run reads: the scene's text, its body files' texts, the run's variant and overrides."""
+    from scenes.simulate import load_scene_with
+
+    sc = load_scene_with(study.scene, v.scene_overrides)
+    bodies = sorted({b.body_file for b in sc.bodies.values() if b.kind == "flexible"})
+    return {"kind": "scene", "scene": file_text(study.scene), "bodies": [file_text(b) for b in bodies],
+            "variant": v.scene_variant, "overrides": v.scene_overrides,
+            "outputs": {k: list(x) if isinstance(x, tuple) else x for k, x in study.scene_outputs.items()}}
+
+
+def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
+    """One run of a scene study (a level of the reference, or a variant): the scene simulated, its outputs kept.
+
+    Kept (as the one "case" named "scene"): the markers' histories in six components, the latch
+    times, the peak cable tensions and the hinge spread over time (deg), as the study's [outputs] ask.
+    """
+    from reduction.modal_data import read_modal_data
+    from scenes.plan import make_plan
+    from scenes.run import run_scene
+    from scenes.simulate import hinge_spread_history, load_scene_with
+
+    outs = study.scene_outputs
+    scene = load_scene_with(study.scene, v.scene_overrides)
+    q = set(scene.output["quantities"])
+    if outs["hinge_spread"] or outs["latch_times"]:
+        q |= {"hinge_angles", "latch_times"}
+    if outs["cable_forces"]:
+        q.add("cable_forces")
+    over = {**v.scene_overrides, "output.quantities": sorted(q),
+            "output.markers": [{"marker": m, "quantities": list(SIX)} for m in outs["markers"]]}
+    cache = os.path.join(out_dir, "cache")
+    plan = make_plan(load_scene_with(study.scene, over), v.scene_variant, cache)
+    reduced_now = any(not b.modal_data.cached for b in plan.bodies if b.kind == "flexible")
+    runs = os.path.join(out_dir, "runs")
+    run_on_root(comm, lambda: os.makedirs(runs, exist_ok=True), what=f"creating {runs}")
+    run = run_scene(study.scene, os.path.join(runs, slug(v.name)), comm=comm, variant=v.scene_variant, cache=cache,
+                    overrides=over, plots=False, progress=lambda msg: say(f"    {msg}"))
+    held = run.outcome
+
+    def collect():
+        res = held.result
+        out = {"times": [float(t) for t in res.t],
+               "histories": {m: np.column_stack([np.asarray(res.outputs[f"{m}.{c}"], float) for c in SIX]).tolist()
+                             for m in outs["markers"]}}
+        if outs["latch_times"]:
+            out["latch_times"] = {j: (None if t is None else float(t))
+                                  for j, t in run.summary.get("latch_times_s", {}).items()}
+        if outs["cable_forces"]:
+            out["cable_peaks"] = {n: abs(float(p["value"])) for n, p in run.summary.get("peaks", {}).items()
+                                  if n.startswith("cable.")}
+        if outs["hinge_spread"]:
+            spread = hinge_spread_history(held.setup, res)
+            out["hinge_spread"] = None if spread is None else [float(x) for x in spread]
+        files = {}                              # the modal coordinates of the flexible bodies, all together
+        for b in plan.bodies:
+            if b.kind == "flexible" and b.modal_data.path not in files:
+                files[b.modal_data.path] = int(read_modal_data(b.modal_data.path).n_modes)
+        return out, sum(files[b.modal_data.path] for b in plan.bodies if b.kind == "flexible")
+
+    case, n_modes = run_on_root(comm, collect, what=f"the outputs of {v.name}")
+    c = run.summary.get("counters", {})
+    cost = {"once_s": run.reduction_s, "per_run_s": float(run.summary["wall_s"]), "reduced_in_this_run": reduced_now,
+            "steps": int(c.get("steps", 0)), "newton_iterations": int(c.get("newton_iterations", 0)),
+            "dt": float(run.summary["solver"]["dt"])}
+    if n_modes:
+        cost["n_modes"] = n_modes
+    return {"cases": {"scene": {**case, "run_s": cost["per_run_s"]}}, "cost": cost}
+
+
+def _converged_reference(study, out_dir, comm, say, collect) -> dict:
+    """The reference of a scene study: its levels run coarse to fine until one changes the outputs by less
+    than the tolerance from the one before (scenes.study.report.scene_errors); that level is the reference.
+
+    Each level is kept like a variant (variants/reference_level_<k>.json). The reference's result
+    carries ``convergence``: each level's change from the one before, whether the rule was met and at
+    which level. Every level must succeed.
+    """
+    from scenes.study.report import scene_errors
+
+    levels, steps = [], []
+    for k, lv in enumerate(study.levels):
+        res = _run_entries(study, [(lv.name, lv)], 0, out_dir, comm, {}, say, collect)[lv.name]
+        if res["status"] != "ok":
+            raise NomoError(f"{study.source}: {lv.name} of the reference failed: {res.get('error')}")
+        change = None if not levels else scene_errors(study, res, levels[-1])["error"]
+        steps.append({"level": k + 1, "variant": lv.scene_variant, "dt": res["cost"].get("dt"), "change": change,
+                      "per_run_s": res["cost"].get("per_run_s")})
+        levels.append(res)
+        if change is not None:
+            say(f"  {lv.name}: outputs changed by {change:.3g} from level {k} (tolerance {study.tolerance:g})")
+            if change < study.tolerance:
+                break
+    met = steps[-1]["change"] is not None and steps[-1]["change"] < study.tolerance
+    if not met:
+        say(f"  the reference did not converge: the last level changed the outputs by {steps[-1]['change']:.3g} "
+            f"(tolerance {study.tolerance:g}); its results are the reference, marked unconverged")
+    return {**levels[-1], "name": "reference", "convergence": {"levels": steps, "tolerance": study.tolerance,
+                                                                "converged": met, "reference_level": len(steps)}}
+
+
 # ------------------------------------------------------------------------------- the study
 def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, collect: bool = False,
               progress=None) -> dict:
@@ -258,7 +363,10 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     case_texts = {os.path.basename(p): file_text(p) for p in study.cases}
     t_start = time.perf_counter()
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
-    results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
+    if study.kind == "scene":
+        results = {"reference": _converged_reference(study, out_dir, comm, say, collect)}
+    else:
+        results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
     groups = min(comm.size, len(study.variants)) if parallel_variants and not collect else 1
     if groups > 1:
         color = comm.rank % groups
@@ -292,7 +400,9 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
         common = {"cases": case_texts, "points": list(study.points)}
         if study.kind == "transient":         # the window, and the reference's overrides (its step, its model)
             common.update({"t_end": study.t_end, "reference_overrides": study.reference_overrides})
-        if v is None:
+        if v is not None and v.kind == "scene":
+            inputs = _scene_inputs(study, v)
+        elif v is None:
             inputs = {"kind": "reference", **common}
         elif v.kind == "nodal":
             inputs = {"kind": "nodal", **common, "overrides": v.overrides}
@@ -327,6 +437,8 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
                                              static=study.kind == "transient", out_dir=out_dir))
             elif v.kind == "nodal":
                 result.update(_nodal_variant(study, name, v.overrides, comm, say, out_dir=out_dir))
+            elif v.kind == "scene":
+                result.update(_scene_study_run(study, v, out_dir, comm, say))
             elif v.scene is not None:
                 result.update(_scene_variant(study, v, out_dir, comm, say))
             else:

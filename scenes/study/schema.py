@@ -70,6 +70,7 @@ class Variant:
     scene: str | None = None
     scene_overrides: dict = field(default_factory=dict)
     paper_error: float | None = None
+    scene_variant: str | None = None      # scene study: the scene's [variants.NAME] it runs (None: as written)
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,10 @@ class Study:
     reference_overrides: dict = field(default_factory=dict)   # [reference] set: the reference's case overrides
     t_end: float | None = None        # transient: the compared time window (s; None: the case's own)
     target_speedup: float | None = None   # [target] speedup: the best modal variant's per-run speed-up asked for
+    scene: str | None = None          # scene study: the scene file every run simulates
+    levels: tuple = ()                # scene study: the reference's refinement levels (Variants), coarse to fine
+    tolerance: float | None = None    # scene study: the change between two levels that counts as converged
+    scene_outputs: dict = field(default_factory=dict)   # scene study: markers, latch_times, cable_forces, hinge_spread
 
     def without_variants(self) -> "Study":
         """The study with its reference only (``--reference-only``: a batch job's first step)."""
@@ -136,6 +141,8 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
     if not isinstance(ref, dict):
         raise InputError(f"{src}: missing [reference] table: give cases = [\"CASE.toml\", ...], the nomo reference "
                          "case files whose analyses are the reference")
+    if "scene" in ref:
+        return _parse_scene_study(raw, src, base, text)
     known_keys(src, ref, ("cases", "set"), "[reference]")
     ref_over = _overrides(src, "[reference]", ref)
     cases_arg = ref.get("cases")
@@ -308,3 +315,101 @@ def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, poin
     _check_body_fits(src, where, f"the body file of scene body '{body.name}'", body.resolved_file, [case_entry], points)
     return Variant(name, "modal", body=body.body_file, overrides=body_over, scene=scene_path,
                    scene_overrides=scene_over, paper_error=paper)
+
+
+SCENE_REFERENCE_KEYS = ("scene", "levels", "tolerance")
+SCENE_OUTPUT_KEYS = ("markers", "latch_times", "cable_forces", "hinge_spread")
+SCENE_VARIANT_KEYS = ("kind", "variant", "dt", "set")
+
+
+def _scene_run(src, where, name, t, scene_path, keys=SCENE_VARIANT_KEYS) -> Variant:
+    """One run of a scene study's scene: a scene [variants.NAME], a step, scene overrides (checked here)."""
+    from scenes.simulate import load_scene_with
+
+    known_keys(src, t, keys, where)
+    over = _overrides(src, where, t)
+    sv = t.get("variant")
+    if sv is not None and not isinstance(sv, str):
+        raise InputError(f"{src}: {where} variant = {sv!r}: give the name of one of the scene's [variants.NAME]")
+    if "dt" in t:
+        over["solver.dt"] = _number(src, where, "dt", t["dt"])
+        try:
+            out_dt = load_scene_with(scene_path, {k: x for k, x in over.items() if k != "solver.dt"}).output["dt"]
+        except InputError as exc:
+            raise InputError(f"{src}: {where}: {exc}") from None
+        if over["solver.dt"] > out_dt:          # the outputs are taken at steps: no finer than the step
+            over["output.dt"] = over["solver.dt"]
+    try:
+        load_scene_with(scene_path, over).with_variant(sv)
+    except InputError as exc:
+        raise InputError(f"{src}: {where}: {exc}") from None
+    return Variant(name, "scene", scene=scene_path, scene_overrides=over, scene_variant=sv)
+
+
+def _parse_scene_study(raw, src, base, text) -> Study:
+    """A scene study: every run simulates one scene; the reference converges over refinement levels."""
+    from scenes.simulate import load_scene_with
+
+    ref = raw["reference"]
+    known_keys(src, ref, SCENE_REFERENCE_KEYS, "[reference]")
+    arg = ref["scene"]
+    if not isinstance(arg, str):
+        raise InputError(f"{src}: reference.scene = {arg!r}: give the scene file (relative to the study file)")
+    scene_path = os.path.normpath(os.path.join(base, arg))
+    if not os.path.isfile(scene_path):
+        raise InputError(f"{src}: reference.scene = '{arg}' does not exist (resolved: {scene_path})")
+    try:
+        scene = load_scene_with(scene_path)
+    except InputError as exc:
+        raise InputError(f"{src}: reference.scene '{arg}': {exc}") from None
+    levels = ref.get("levels")
+    if not isinstance(levels, list) or len(levels) < 2 or not all(isinstance(x, dict) for x in levels):
+        raise InputError(f"{src}: reference.levels = {levels!r}: give at least two runs, coarse to fine, e.g. "
+                         "levels = [{variant = \"fine\", dt = 0.01}, {variant = \"finer\", dt = 0.005}]: the "
+                         "reference is the first level whose outputs change less than the tolerance from the one "
+                         "before")
+    if "tolerance" not in ref:
+        raise InputError(f"{src}: [reference] needs tolerance = TOL, the largest change of the compared outputs "
+                         "between two levels (a fraction, as the variants' errors) that counts as converged")
+    tol = _number(src, "[reference]", "tolerance", ref["tolerance"])
+    runs = tuple(_scene_run(src, f"reference.levels[{k}]", f"reference level {k + 1}", lv, scene_path,
+                            ("variant", "dt", "set"))
+                 for k, lv in enumerate(levels))
+    out = raw.get("outputs")
+    if not isinstance(out, dict):
+        raise InputError(f"{src}: missing [outputs] table: give markers = [\"BODY.MARKER\", ...] and/or "
+                         "latch_times, cable_forces, hinge_spread = true")
+    known_keys(src, out, SCENE_OUTPUT_KEYS, "[outputs]")
+    markers = out.get("markers", [])
+    if not isinstance(markers, list) or not all(isinstance(m, str) and "." in m for m in markers):
+        raise InputError(f"{src}: outputs.markers = {markers!r}: give a list of \"body.marker\" names, e.g. "
+                         "[\"panel6.centre\"]")
+    for m in markers:
+        body, marker = m.split(".", 1)
+        b = scene.bodies.get(body)
+        if b is None or marker not in b.interfaces:
+            raise InputError(f"{src}: outputs.markers names '{m}', which scene '{arg}' does not have (bodies: "
+                             f"{', '.join(scene.bodies)})")
+    flags = {}
+    for key in SCENE_OUTPUT_KEYS[1:]:
+        v = out.get(key, False)
+        if not isinstance(v, bool):
+            raise InputError(f"{src}: outputs.{key} = {v!r}: must be true or false")
+        flags[key] = v
+    if not markers and not any(flags.values()):
+        raise InputError(f"{src}: [outputs] compares nothing: give markers or latch_times / cable_forces / "
+                         "hinge_spread = true")
+    table = raw.get("variants")
+    if not isinstance(table, dict) or not table:
+        raise InputError(f"{src}: no [variants.NAME] tables: give at least one, e.g. [variants.m1] kind = \"scene\", "
+                         "variant = \"yoke15_panel8\"")
+    variants = []
+    for name, t in table.items():
+        where = f"[variants.{name}]" if name.isidentifier() else f'[variants."{name}"]'
+        if not isinstance(t, dict) or t.get("kind") != "scene":
+            raise InputError(f"{src}: {where} kind = {t.get('kind') if isinstance(t, dict) else t!r}: a scene "
+                             "study's variants are kind = \"scene\" (a run of the reference's scene)")
+        variants.append(_scene_run(src, where, name, t, scene_path))
+    title = str(raw.get("title", os.path.splitext(os.path.basename(src))[0]))
+    return Study(src, title, (), (), tuple(variants), text, "scene", scene=scene_path, levels=runs, tolerance=tol,
+                 scene_outputs={"markers": tuple(markers), **flags})

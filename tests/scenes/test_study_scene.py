@@ -1,0 +1,178 @@
+"""Scene studies (scenes/study): a scene's runs against a reference that converges over refinement levels.
+
+Two rigid rods (2 kg, 1 m, I = m L²/3 about the hinge at one end) on their own hinges, driven by
+constant torques τ₁ = 0.5 and τ₂ = 0.6 N·m (no gravity) and latched at 90°. Closed forms (as in
+tests/scenes/test_simulate.py): φ_i = τ_i t²/(2I) until the latch, so the latch times are
+t_i = √(2 I (π/2) / τ_i) and the hinge spread φ₂ − φ₁ = (τ₂ − τ₁) t²/(2I). Generalised-α integrates
+a constant acceleration exactly and events are located to 1e-9 s, so latch times are met to about
+1.1e-9 s (tests/scenes/test_simulate.py), at any step; the step only changes the latch's spring
+transient afterwards.
+* the reference: levels dt = 0.01 s and 0.005 s, tolerance 0.05: the second level changes the outputs
+  by the latched rods' transient (k = 100 N·m/rad on I = 2/3 kg m², ωh ≤ 0.12: a few 1e-3), so it is
+  the reference and the study records the change;
+* "stronger spring 1" (τ₁' = 0.55, a `set` override): hinge 1 latches a fraction √(τ₁/τ₁') − 1 =
+  −4.65 % early, hinge 2 as before; until rod 2 latches the spread is half the reference's, so its
+  history error is at least ½ (τ₂ − τ₁)/τ₂ · 90° / max s_ref. (Equal torques would latch both hinges
+  at the same instant, which the integrator records as one event: hinge 2 never latches there.);
+* "coarse" (dt = 0.02 s): the latch times to the event tolerance again.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+from mpi4py import MPI
+
+from core.errors import InputError
+from scenes.study.run import run_study
+from scenes.study.schema import load_study
+from tests.tolerances import SAFETY
+
+MASS, L = 2.0, 1.0
+I_HINGE = MASS * L ** 2 / 3
+TAU1, TAU2 = 0.5, 0.6
+LATCH_TOL = SAFETY * 1.1e-9      # s: the event location and the Newton tolerance at the latch speed
+
+
+def _rod(name, z):
+    return f"""
+[bodies.{name}]
+kind = "rigid"
+mass = {MASS}
+com = [{L / 2}, 0.0, {z}]
+inertia = [1e-3, {MASS * L ** 2 / 12}, {MASS * L ** 2 / 12}]
+markers = {{hinge = [0.0, 0.0, {z}], tip = [{L}, 0.0, {z}]}}
+"""
+
+
+def _hinge(k, z, tau):
+    return f"""
+[[joints]]
+name = "h{k}"
+type = "revolute"
+body1 = "ground"
+body2 = "rod{k}"
+marker2 = "hinge"
+axis = [0.0, 0.0, 1.0]
+[[forces]]
+name = "spring{k}"
+type = "constant_torque"
+joint = "h{k}"
+torque = {tau}
+[[forces]]
+name = "lock{k}"
+type = "latch"
+joint = "h{k}"
+angle_deg = 90.0
+stiffness = 100.0
+damping = 1.0
+"""
+
+
+SCENE = """
+[scene]
+title = "two rods"
+t_end = 2.5
+effects = []
+[output]
+dt = 0.01
+[solver]
+dt = 0.01
+tol = 1e-10
+""" + _rod("rod1", 0.0) + _rod("rod2", 0.5) + _hinge(1, 0.0, TAU1) + _hinge(2, 0.5, TAU2)
+
+STUDY = """
+title = "two rods latching"
+[reference]
+scene = "rods.toml"
+levels = [{dt = 0.01}, {dt = 0.005}]
+tolerance = 0.05
+[outputs]
+markers = ["rod1.tip"]
+latch_times = true
+hinge_spread = true
+[variants."stronger spring 1"]
+kind = "scene"
+set = {"forces.spring1.torque" = 0.55}
+[variants.coarse]
+kind = "scene"
+dt = 0.02
+"""
+
+
+def _files(folder, study=STUDY):
+    (folder / "rods.toml").write_text(SCENE)
+    (folder / "study.toml").write_text(study)
+    return str(folder / "study.toml")
+
+
+@pytest.fixture(scope="module")
+def studied(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scene-study")
+    out = folder / "out"
+    return folder, out, run_study(load_study(_files(folder)), str(out), comm=MPI.COMM_WORLD)
+
+
+def _variant(summary, name):
+    return next(v for v in summary["variants"] if v["name"] == name)
+
+
+def test_the_reference_converges_and_says_so(studied):
+    _, _, summary = studied
+    conv = summary["reference"]["convergence"]
+    assert conv["converged"] and conv["reference_level"] == 2
+    assert [lv["dt"] for lv in conv["levels"]] == [0.01, 0.005]
+    assert 0.0 < conv["levels"][1]["change"] < 0.05
+    t = summary["reference"]["cases"]["scene"]["latch_times"]
+    for k, tau in ((1, TAU1), (2, TAU2)):
+        assert abs(t[f"h{k}"] - math.sqrt(2 * I_HINGE * (math.pi / 2) / tau)) <= LATCH_TOL, (k, t)
+    # the spread peaks when rod 2 latches: (τ₂ − τ₁) t₂²/(2I) = (τ₂ − τ₁)/τ₂ · 90°, the latch spring's
+    # overshoot of rod 2 afterwards can only add to it (bounded by 2x here: the latch is damped)
+    s_max = summary["reference"]["cases"]["scene"]["hinge_spread_max_deg"]
+    assert (TAU2 - TAU1) / TAU2 * 90.0 * (1 - 1e-6) <= s_max < 2 * (TAU2 - TAU1) / TAU2 * 90.0
+
+
+def test_the_errors_are_the_closed_form_ones(studied):
+    _, _, summary = studied
+    assert summary["failed"] == []
+    st = _variant(summary, "stronger spring 1")["errors"]["scene"]
+    # each latch time within LATCH_TOL of its closed form, over t₁ ≈ 2 s: 2·LATCH_TOL/2 s on the fraction
+    assert abs(st["latch_times"]["h1"]["fraction"] - (math.sqrt(TAU1 / 0.55) - 1)) <= 2 * LATCH_TOL / 2.0
+    assert abs(st["latch_times"]["h2"]["delta_s"]) <= 2 * LATCH_TOL
+    s_max = summary["reference"]["cases"]["scene"]["hinge_spread_max_deg"]
+    assert 0.5 * (TAU2 - TAU1) / TAU2 * 90.0 / s_max * (1 - 1e-6) <= st["hinge_spread"] <= 1.0
+    assert _variant(summary, "stronger spring 1")["error"] >= st["hinge_spread"]
+    coarse = _variant(summary, "coarse")["errors"]["scene"]
+    assert all(abs(x["delta_s"]) <= 2 * LATCH_TOL for x in coarse["latch_times"].values())
+    assert _variant(summary, "coarse")["cost"]["dt"] == 0.02
+
+
+def test_the_reports(studied):
+    _, out, summary = studied
+    for name in ("table.md", "table.csv", "pareto.png", "summary.json", "history_scene_rod1.tip.png"):
+        assert (out / name).is_file(), name
+    table = (out / "table.md").read_text()
+    assert "| reference level 2 (the reference) |" in table and "| stronger spring 1 |" in table
+    assert "Reference: level 2 of 2, converged" in table
+    assert sorted(p.name for p in (out / "variants").iterdir()) == [
+        "coarse.json", "reference_level_1.json", "reference_level_2.json", "stronger_spring_1.json"]
+
+
+def test_a_rerun_takes_every_run_from_its_file(studied):
+    folder, out, _ = studied
+    summary = run_study(load_study(str(folder / "study.toml")), str(out), comm=MPI.COMM_WORLD)
+    assert all(v["from_earlier_run"] for v in summary["variants"])
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda s: s.replace("levels = [{dt = 0.01}, {dt = 0.005}]", "levels = [{dt = 0.01}]"), "at least two runs"),
+    (lambda s: s.replace("tolerance = 0.05\n", ""), "needs tolerance"),
+    (lambda s: s.replace('markers = ["rod1.tip"]', 'markers = ["rod3.tip"]'), "'rod3.tip', which scene"),
+    (lambda s: s.replace('kind = "scene"\nset', 'kind = "modal"\nset'), "kind = \"scene\""),
+    (lambda s: s.replace("{dt = 0.005}", '{dt = 0.005, variant = "nope"}'), "nope"),
+    (lambda s: s.replace('"forces.spring1.torque"', '"forces.spring9.torque"'), "spring9"),
+])
+def test_bad_scene_study_files_are_named_before_any_work(tmp_path, edit, message):
+    path = _files(tmp_path, study=edit(STUDY))
+    with pytest.raises(InputError, match=message):
+        load_study(path)

@@ -241,9 +241,6 @@ def _scene_variant(study, variant, out_dir: str, comm, say) -> dict:
 
 
 # ------------------------------------------------------------------------------- scene studies
-SIX = ("x", "y", "z", "rx", "ry", "rz")
-
-
 def _scene_inputs(study, v) -> dict:
     """What a scene study's run reads: the scene's text, its body files' texts, the run's variant and overrides."""
     from scenes.simulate import load_scene_with
@@ -274,7 +271,7 @@ def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
     if outs["cable_forces"]:
         q.add("cable_forces")
     over = {**v.scene_overrides, "output.quantities": sorted(q),
-            "output.markers": [{"marker": m, "quantities": list(SIX)} for m in outs["markers"]]}
+            "output.markers": [{"marker": m, "quantities": list(outs["quantities"])} for m in outs["markers"]]}
     cache = os.path.join(out_dir, "cache")
     plan = make_plan(load_scene_with(study.scene, over), v.scene_variant, cache)
     reduced_now = any(not b.modal_data.cached for b in plan.bodies if b.kind == "flexible")
@@ -287,7 +284,8 @@ def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
     def collect():
         res = held.result
         out = {"times": [float(t) for t in res.t],
-               "histories": {m: np.column_stack([np.asarray(res.outputs[f"{m}.{c}"], float) for c in SIX]).tolist()
+               "histories": {m: np.column_stack([np.asarray(res.outputs[f"{m}.{c}"], float)
+                                                 for c in outs["quantities"]]).tolist()
                              for m in outs["markers"]}}
         if outs["latch_times"]:
             out["latch_times"] = {j: (None if t is None else float(t))

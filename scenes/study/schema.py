@@ -318,7 +318,10 @@ def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, poin
 
 
 SCENE_REFERENCE_KEYS = ("scene", "levels", "tolerance")
-SCENE_OUTPUT_KEYS = ("markers", "latch_times", "cable_forces", "hinge_spread")
+SCENE_OUTPUT_KEYS = ("markers", "latch_times", "cable_forces", "hinge_spread", "marker_motion")
+#: [outputs] marker_motion: the markers' six components compared — their motion in the inertial frame since
+#: t = 0, or their flexible displacement and rotation in the body frame (the deformation alone)
+MARKER_MOTIONS = {"inertial": ("x", "y", "z", "rx", "ry", "rz"), "flexible": ("ex", "ey", "ez", "erx", "ery", "erz")}
 SCENE_VARIANT_KEYS = ("kind", "variant", "dt", "set")
 
 
@@ -390,8 +393,13 @@ def _parse_scene_study(raw, src, base, text) -> Study:
         if b is None or marker not in b.interfaces:
             raise InputError(f"{src}: outputs.markers names '{m}', which scene '{arg}' does not have (bodies: "
                              f"{', '.join(scene.bodies)})")
+    motion = out.get("marker_motion", "inertial")
+    if motion not in MARKER_MOTIONS:
+        raise InputError(f"{src}: outputs.marker_motion = {motion!r}: must be \"inertial\" (x y z rx ry rz: the "
+                         "markers' motion since t = 0) or \"flexible\" (ex ey ez erx ery erz: their deformation in "
+                         "the body frame)")
     flags = {}
-    for key in SCENE_OUTPUT_KEYS[1:]:
+    for key in SCENE_OUTPUT_KEYS[1:4]:
         v = out.get(key, False)
         if not isinstance(v, bool):
             raise InputError(f"{src}: outputs.{key} = {v!r}: must be true or false")
@@ -412,4 +420,4 @@ def _parse_scene_study(raw, src, base, text) -> Study:
         variants.append(_scene_run(src, where, name, t, scene_path))
     title = str(raw.get("title", os.path.splitext(os.path.basename(src))[0]))
     return Study(src, title, (), (), tuple(variants), text, "scene", scene=scene_path, levels=runs, tolerance=tol,
-                 scene_outputs={"markers": tuple(markers), **flags})
+                 scene_outputs={"markers": tuple(markers), "quantities": MARKER_MOTIONS[motion], **flags})

@@ -171,6 +171,7 @@ def test_a_rerun_takes_every_run_from_its_file(studied):
     (lambda s: s.replace('kind = "scene"\nset', 'kind = "modal"\nset'), "kind = \"scene\""),
     (lambda s: s.replace("{dt = 0.005}", '{dt = 0.005, variant = "nope"}'), "nope"),
     (lambda s: s.replace('"forces.spring1.torque"', '"forces.spring9.torque"'), "spring9"),
+    (lambda s: s.replace("latch_times = true", 'latch_times = true\nmarker_motion = "elastic"'), "marker_motion"),
 ])
 def test_bad_scene_study_files_are_named_before_any_work(tmp_path, edit, message):
     path = _files(tmp_path, study=edit(STUDY))

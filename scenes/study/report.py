@@ -233,8 +233,10 @@ def _best_modal(study, ok, ref_cost) -> dict | None:
            "target_speedup": study.target_speedup, "paper_error_percent": best["paper_error_percent"]}
     out["speedup_met"] = (None if study.target_speedup is None or out["speedup"] is None
                           else out["speedup"] >= study.target_speedup)
-    out["error_met"] = (None if out["paper_error_percent"] is None or out["history_error_percent"] is None
-                        else out["history_error_percent"] <= out["paper_error_percent"])
+    # Against the paper's largest |component error|: the vector error in %, which does not blow up where a
+    # component's own peak is small (a per-component history error of a near-zero rotation can pass 100 %).
+    out["error_met"] = (None if out["paper_error_percent"] is None
+                        else 100.0 * out["error"] <= out["paper_error_percent"])
     return out
 
 
@@ -396,11 +398,13 @@ def closing_lines(summary: dict) -> list[str]:
             line += (f" (target >= {b['target_speedup']:g}x: " + ("met" if b["speedup_met"] else
                      f"missed by a factor {b['target_speedup'] / b['speedup']:.3g}" if b["speedup"] else "missed")
                      + ")")
-        line += (f"; error {b['error']:.3g} (largest history error {b['history_error_percent']:.3g} % of the peak, "
-                 f"peak error {b['peak_error_percent']:.3g} %)")
+        line += (f"; error {100 * b['error']:.3g} % (the largest vector error; per component: history error up "
+                 f"to {b['history_error_percent']:.3g} % of the component's peak, peak error up to "
+                 f"{b['peak_error_percent']:.3g} %)")
         if b["paper_error_percent"] is not None:
             line += (f"; the paper's Table 3 gives {b['paper_error_percent']:g} % at most for this mode set: "
-                     + ("within it" if b["error_met"] else "larger"))
+                     + ("within it" if b["error_met"] else
+                        f"larger by a factor {100 * b['error'] / b['paper_error_percent']:.3g}"))
         lines.append(line)
     tr = summary.get("a_priori_tracking") or {}
     rho = {m: r for m, r in (tr.get("rho") or {}).items() if r is not None}

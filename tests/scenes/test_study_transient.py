@@ -194,6 +194,7 @@ def test_the_reports_and_the_verdict(studied):
     assert best["variant"] == "modal" and best["target_speedup"] == 100.0
     assert best["speedup"] == pytest.approx(summary["reference"]["cost"]["per_run_s"] / best["per_run_s"])
     assert best["speedup_met"] == (best["speedup"] >= 100.0)
+    assert best["paper_error_percent"] == 11.0 and best["error_met"] == (100 * best["error"] <= 11.0)
     assert any(line.startswith("Best modal variant: modal") for line in closing_lines(summary))
 
 

@@ -358,6 +358,13 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     from scenes.study.report import summarise, write_reports
 
     say = progress or (lambda msg: None)
+    scene_runs = [v.name for v in study.variants if v.scene is not None or v.kind == "scene"]
+    if parallel_variants and comm.size > 1 and scene_runs and not collect:
+        # Measured: a scene simulated on a group's communicator writes every result and report, and then the
+        # job does not finish (MPI finalisation waits); refused rather than left hanging in a batch job.
+        raise InputError(f"--parallel variants: {study.source} simulates scenes ({', '.join(scene_runs)}), which "
+                         "do not run on a group of ranks yet; run the study without --parallel variants (every "
+                         "run on all ranks in turn), or one --only VARIANT per batch task and --collect")
     case_texts = {os.path.basename(p): file_text(p) for p in study.cases}
     t_start = time.perf_counter()
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]

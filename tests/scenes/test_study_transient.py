@@ -218,3 +218,16 @@ def test_a_study_mixing_static_and_transient_cases_is_refused(tmp_path):
     with pytest.raises(InputError, match="mixes transient"):
         load_study(path)
     assert os.path.isfile(path)
+
+
+def test_parallel_variants_refuse_scene_runs_before_any_work(tmp_path):
+    """A scene simulated on a group's communicator does not let the job finish (docs/studies.md): refused,
+    naming the variants, before the reference runs (a stand-in communicator of two ranks: nothing collective
+    may happen before the refusal)."""
+    class TwoRanks:
+        size, rank = 2, 0
+
+    path = _files(tmp_path)
+    with pytest.raises(InputError, match=r"simulates scenes \(modal\)"):
+        run_study(load_study(path), str(tmp_path / "out"), comm=TwoRanks(), parallel_variants=True)
+    assert not (tmp_path / "out").exists()

@@ -419,7 +419,14 @@ def closing_lines(summary: dict) -> list[str]:
 
 def _markdown(summary: dict) -> str:
     header, rows = table_rows(summary)
+    intro = {"scene": "The reference's levels (each with its change from the one before), then each variant's "
+                      "errors against the reference: the markers' vector history errors, the largest latch-time "
+                      "difference (s), the largest peak cable-tension error (%), the hinge-spread history error (%), "
+                      "the run's error (the largest fraction), and its costs: once (the reductions) and per run (the "
+                      "simulation) in seconds, the modal coordinates, the peak memory (ru_maxrss, summary.json says "
+                      "of what)."}
     lines = [f"# {summary['title']}", "",
+             intro[summary["kind"]] if summary.get("kind") in intro else
              ("Reference peaks in mm and rad; per variant the history error (max deviation over time / the "
               "reference's peak, %) and the signed peak error (%) of each component"
               if summary.get("kind") == "transient" else

@@ -89,6 +89,30 @@ def svk_tangent_form(eb: ElasticBody, u, residual=None, du=None):
     return ufl.derivative(residual, u, du)
 
 
+def green_lagrange_rate(u, v):
+    """Ė = ½(Fᵀ∇v + ∇vᵀF) (1/s, 3×3): the Green–Lagrange strain rate of a velocity v at u.
+
+    Zero for every rigid velocity of the current configuration (∇v = W F, W skew), at any
+    rotation; the linear rate sym(∇v) is zero only for rigid velocities of the reference one.
+    """
+    F = deformation_gradient(u)
+    return 0.5 * (F.T * ufl.grad(v) + ufl.grad(v).T * F)
+
+
+def viscous_residual_form(eb: ElasticBody, u, v, w=None, quadrature_degree: int | None = None):
+    """Objective stiffness-proportional (Kelvin–Voigt) damping ∫ F S_v : ∇w dx per unit β (N/s · s).
+
+    S_v = λ tr(Ė) I + 2μ Ė with Ė the Green–Lagrange strain rate: the SVK law applied to the
+    rate. At u = 0 the form is K v (the linear stiffness times v), so β times it is the damping
+    β K v of the linear analysis; for any u it vanishes on rigid velocities, and its power
+    w = v is ∫ Ė : C : Ė ≥ 0.
+    """
+    w = ufl.TestFunction(eb.V) if w is None else w
+    Ed = green_lagrange_rate(u, v)
+    Sv = eb.lam * ufl.tr(Ed) * ufl.Identity(len(u)) + 2.0 * eb.mu * Ed
+    return ufl.inner(deformation_gradient(u) * Sv, ufl.grad(w)) * _dx(eb, quadrature_degree)
+
+
 # ---------------------------------------------------------------- compiled operator
 class SVKOperator:
     """Compiled SVK forms on a body: ``internal_force(u)``, ``tangent(u)``, ``energy(u)``.
@@ -137,3 +161,45 @@ class SVKOperator:
         """Strain energy W(u) (J), summed over ranks."""
         self.set_state(u)
         return self.eb.mesh.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy))
+
+
+class ViscousOperator:
+    """Compiled objective damping forms (per unit β): ``force(u, v)`` and ``tangent(u)`` = ∂force/∂v.
+
+    force(u, v) = ∫ F(u) S_v(u, v) : ∇w dx (N per unit β in s), :func:`viscous_residual_form`;
+    tangent(u) is its (linear) derivative in v, symmetric, = K at u = 0. The force has all rows
+    (as K v: the damping power of driven DOFs counts); Dirichlet ``bcs`` make the tangent's rows
+    and columns the identity.
+    """
+
+    def __init__(self, eb: ElasticBody, bcs=(), quadrature_degree: int | None = None, jit_options: dict | None = None):
+        self.eb = eb
+        self.bcs = list(bcs)
+        self.u = dolfinx.fem.Function(eb.V, name="u")
+        self.v = dolfinx.fem.Function(eb.V, name="v")
+        residual = viscous_residual_form(eb, self.u, self.v, quadrature_degree=quadrature_degree)
+        self._force = dfx.form(residual, jit_options)
+        self._tangent = dfx.form(ufl.derivative(residual, self.v, ufl.TrialFunction(eb.V)), jit_options)
+        self._n_owned = eb.V.dofmap.index_map.size_local * eb.V.dofmap.index_map_bs
+
+    def _set(self, f, x: PETSc.Vec) -> None:
+        f.x.array[: self._n_owned] = x.getArray(readonly=True)
+        f.x.scatter_forward()
+
+    def force(self, u: PETSc.Vec, v: PETSc.Vec, out: PETSc.Vec | None = None) -> PETSc.Vec:
+        """∫ F S_v : ∇w dx (N/s; times β in s: N), all rows; into ``out`` when given."""
+        self._set(self.u, u)
+        self._set(self.v, v)
+        f = dfx.assemble_vector(self._force)
+        if out is None:
+            return f
+        f.copy(out)
+        f.destroy()
+        return out
+
+    def tangent(self, u: PETSc.Vec) -> PETSc.Mat:
+        """∂force/∂v at u (N/m per unit β), symmetric; Dirichlet rows/columns the identity."""
+        self._set(self.u, u)
+        K = dfx.assemble_matrix(self._tangent, self.bcs, 1.0)
+        K.setOption(K.Option.SYMMETRIC, True)
+        return K

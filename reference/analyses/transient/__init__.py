@@ -4,7 +4,9 @@ Linear (f_int = K u, one factorisation of the effective matrix for the
 whole run) or geometrically nonlinear (St. Venant–Kirchhoff f_int from
 :mod:`reference.hyperelastic`, (modified) Newton every step). Newmark β-γ or
 generalised-α (:mod:`reference.algebra.time_schemes`). Rayleigh damping
-C = α M + β K (K: the linear stiffness, also in the nonlinear analysis).
+C = α M + β K; the nonlinear analysis's β term is its objective form, the SVK law of
+the Green–Lagrange strain rate (:func:`reference.hyperelastic.viscous_residual_form`:
+β K v at u = 0, zero on rigid velocities at any rotation).
 Supports: Dirichlet patches and exact interface constraints Cᵀu = 0 (the
 effective matrix is symmetric positive definite, so
 :class:`reference.algebra.constrained.ConstrainedSystem` enforces them every step);

@@ -37,7 +37,7 @@ def initial_state(sys: TransientSystem, s: Settings, u0: PETSc.Vec | None, v0: P
     rhs = fext.copy()
     rhs.axpy(-1.0, fint)
     if sys.alpha_r or sys.beta_r:
-        rhs.axpy(-1.0, sys.damping_force(v, sys._work))
+        rhs.axpy(-1.0, sys.damping_force(v, sys._work, u))
     sys.M.mult(a, sys._work)               # the driven DOFs' acceleration acts on the free ones
     rhs.axpy(-1.0, sys._work)
     sys.zero_fixed(rhs)

@@ -78,7 +78,7 @@ class Recorder:
         self._a_prev = sys.new_vec() if s.nonlinear else None
         self._a_diff = sys.new_vec() if s.nonlinear else None
         self._have_prev = False
-        # M v_n (and K v_n) kept from the previous step for the damping power
+        # M v_n (and K v_n, or its objective form at u_n when nonlinear) kept for the damping power
         self._du, self._f_mid, self._v_mid, self._Mv, self._Mv_new, self._Kv, self._Kv_new = (
             sys.new_vec() for _ in range(7))
 
@@ -92,7 +92,7 @@ class Recorder:
             self.snapshots.append((0.0, u.getArray(readonly=True).copy(), v.getArray(readonly=True).copy()))
         sys.M.mult(v, self._Mv)
         if sys.beta_r:
-            sys.K.mult(v, self._Kv)
+            sys.stiffness_damping(u, v, self._Kv)
 
     def record(self, k: int, stepper: Stepper, iterations: int) -> None:
         """Record step k from the step just solved, before ``stepper.accept()``.
@@ -116,7 +116,7 @@ class Recorder:
             v_mid.scale(0.5)
             power = 0.5 * sys.alpha_r * (Mv.dot(v_mid) + Mv_new.dot(v_mid))
             if sys.beta_r:
-                sys.K.mult(v_new, Kv_new)
+                sys.stiffness_damping(u_new, v_new, Kv_new)
                 power += 0.5 * sys.beta_r * (Kv.dot(v_mid) + Kv_new.dot(v_mid))
                 Kv_new.copy(Kv)
             self.dissip[k] = self.dissip[k - 1] + dt * power

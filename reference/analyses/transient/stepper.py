@@ -34,9 +34,11 @@ class StepProblem:
         self._last_norm = None
         self._fixed_part = None
         if s.nonlinear:
-            self._fixed_part = sys.combination(self.jm, self.jk, 0.0) if (self.jm or self.jk) else None
+            # The β part of J is c_C β ∂f_visc/∂v at u (sys.visc), assembled with K_T in factorize.
+            self._fixed_part = sys.combination(self.jm, 0.0, 0.0) if self.jm else None
         v = sys.new_vec
         self.a_new, self.v_new, self.mix, self.tmp = v(), v(), v(), v()
+        self.fvisc_n = v() if (s.nonlinear and br and sc.alpha_f) else None   # f_visc(u_n, v_n), per unit β
         self.fext_new = v()
         self.fint_new = v()
         self.state = None   # (t_new, u_n, v_n, a_n, fint_n, fext_n)
@@ -51,6 +53,10 @@ class StepProblem:
         if self.s.nonlinear:
             J = sys.op.tangent(u)                       # Dirichlet rows/columns: identity
             J.scale(self.ck)
+            if sys.visc is not None and self.jk:
+                Kv = sys.visc.tangent(u)
+                J.axpy(self.jk, Kv, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+                Kv.destroy()
             if self._fixed_part is not None:
                 J.axpy(1.0, self._fixed_part, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
             J.setOption(PETSc.Mat.Option.SYMMETRIC, True)
@@ -66,6 +72,8 @@ class StepProblem:
         """Start a step: its end time t_{n+1} (s) and the state at t_n that the residual uses."""
         self.state = (t_new, u_n, v_n, a_n, fint_n, fext_n)
         self._last_norm = None
+        if self.fvisc_n is not None:
+            self.sys.stiffness_damping(u_n, v_n, self.fvisc_n)
 
     def residual(self, u: PETSc.Vec, r: PETSc.Vec) -> None:
         """R(u) with Dirichlet rows and constraint reactions removed (N).
@@ -88,9 +96,11 @@ class StepProblem:
         self.mix.zeroEntries()
         if self.s.nonlinear:
             if br:
-                self.mix.maxpy([br * (1.0 - af), br * af], [self.v_new, v_n])
-                sys.K.mult(self.mix, self.tmp)
-                r.axpy(1.0, self.tmp)
+                # β [(1−α_f) f_visc(u, v_{n+1}) + α_f f_visc(u_n, v_n)], the objective form of β K v
+                sys.stiffness_damping(u, self.v_new, self.tmp)
+                r.axpy(br * (1.0 - af), self.tmp)
+                if self.fvisc_n is not None:
+                    r.axpy(br * af, self.fvisc_n)
             sys.internal_force(u, self.fint_new)
             r.maxpy([1.0 - af, af], [self.fint_new, fint_n])
         else:

@@ -42,14 +42,20 @@ class TransientSystem:
                          if self.C else None)
         self.alpha_r, self.beta_r = s.rayleigh
         self.M = assemble_mass(eb, ())
-        self.K = assemble_stiffness(eb, ()) if (not s.nonlinear or self.beta_r != 0.0) else None
+        self.K = assemble_stiffness(eb, ()) if not s.nonlinear else None
         self.op = None
+        self.visc = None
         self.force_floor = 0.0
         if s.nonlinear:
-            from reference.hyperelastic import SVKOperator
+            from reference.hyperelastic import SVKOperator, ViscousOperator
 
             self.op = SVKOperator(eb, self.bcs)
             self.force_floor = self._internal_force_roundoff()
+            if self.beta_r != 0.0:
+                # β K v with the reference K is not objective: on a part turned by θ its rigid
+                # velocity ω × (X + u) has a linear strain rate ~ωθ, so it damps rigid rotation.
+                # The nonlinear analysis damps the Green–Lagrange strain rate instead (= β K v at u = 0).
+                self.visc = ViscousOperator(eb, self.bcs)
         # Loads: B_j p_j (Dirichlet rows zero) with their time functions; followers turn with their patch.
         self.dead, self.followers = [], []
         fits = {}
@@ -159,14 +165,28 @@ class TransientSystem:
         self.zero_fixed(out)
         return out
 
-    def damping_force(self, v: PETSc.Vec, out: PETSc.Vec) -> PETSc.Vec:
-        """C v = α M v + β K v (N), all rows."""
+    def stiffness_damping(self, u: PETSc.Vec, v: PETSc.Vec, out: PETSc.Vec) -> PETSc.Vec:
+        """The stiffness-proportional damping force per unit β (N/s), all rows: K v (linear), or
+        ∫ F S_v : ∇w dx with S_v the SVK law of the Green–Lagrange strain rate (nonlinear; = K v at
+        u = 0, zero on rigid velocities at any rotation: reference.hyperelastic.viscous_residual_form)."""
+        if self.visc is not None:
+            return self.visc.force(u, v, out)
+        if self.K is None:
+            out.zeroEntries()
+            return out
+        self.K.mult(v, out)
+        return out
+
+    def damping_force(self, v: PETSc.Vec, out: PETSc.Vec, u: PETSc.Vec | None = None) -> PETSc.Vec:
+        """C v = α M v + β (K v, or its objective form at u when nonlinear) (N), all rows."""
         out.zeroEntries()
         if self.alpha_r != 0.0:
             self.M.mult(v, self._work2)
             out.axpy(self.alpha_r, self._work2)
         if self.beta_r != 0.0:
-            self.K.mult(v, self._work2)
+            if self.visc is not None and u is None:
+                raise ValueError("damping_force: the nonlinear analysis's damping needs the displacement u")
+            self.stiffness_damping(u, v, self._work2)
             out.axpy(self.beta_r, self._work2)
         return out
 

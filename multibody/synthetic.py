@@ -35,6 +35,7 @@ class Lattice:
     masses: np.ndarray
     bars: np.ndarray
     EA: np.ndarray
+    cells: np.ndarray | None = None    # (c, 8) the grid cells' corners, VTK hexahedron order (for field output)
 
     @property
     def n_dofs(self) -> int:
@@ -91,7 +92,10 @@ def lattice(shape=(9, 3, 2), size=(1.0, 0.1, 0.05), mass: float = 1.0, EA: float
                 bars.append((idx[ix, iy, iz], idx[jx, jy, jz]))
     bars = np.array(bars, dtype=int)
     n = nodes.shape[0]
-    return Lattice(nodes, np.full(n, mass / n), bars, np.full(len(bars), float(EA)))
+    cells = np.array([[idx[ix + a, iy + b, iz + c] for c in (0, 1) for a, b in ((0, 0), (1, 0), (1, 1), (0, 1))]
+                      for ix, iy, iz in itertools.product(range(nx - 1), range(ny - 1), range(nz - 1))],
+                     dtype=np.int64).reshape(-1, 8)
+    return Lattice(nodes, np.full(n, mass / n), bars, np.full(len(bars), float(EA)), cells)
 
 
 def rigid_fit(nodes: np.ndarray, patch: np.ndarray, U: np.ndarray, point=None):
@@ -186,6 +190,8 @@ def lattice_modal_data(lat: Lattice, interfaces: dict, n_modes: int, *, frame: s
     ds["/reduced/stiffness"] = Kr
     ds["/reduced/damping"] = rayleigh[0] * Mr + rayleigh[1] * Kr
     ds["/modes/shapes"] = Phi
+    if lat.cells is not None and len(lat.cells):
+        ds["/mesh/cells"] = lat.cells
     attrs = {"/": {"schema": SCHEMA, "title": title, "frame": frame, "frame_interface": frame_interface or "",
                    "normalisation": "mass", "dof_ordering": "node-major", "n_nodes": lat.nodes.shape[0],
                    "n_dofs": n, "n_modes": n_modes}}

@@ -56,6 +56,9 @@ REQUIRED: dict[str, tuple] = {
 # Present when the body file asks for them.
 OPTIONAL: dict[str, tuple] = {
     "/modes/shapes": ("3n", "m"),
+    # the cells' corner nodes (indices into /mesh/node_coordinates, VTK order; reference/cell_nodes.py),
+    # for field output: c cells of 4 (tetrahedra) or 8 (hexahedra) corners
+    "/mesh/cells": ("c", "corners"),
     "/stress_modes/values": ("m", "c", 6),
     "/stress_modes/cell_centres": ("c", 3),
     # model C (options.second_order): the quadratic and cubic SVK stiffness of the modes
@@ -242,6 +245,8 @@ def validate(data: ModalData, source: str = "modal data") -> None:
              "n": data.datasets["/mesh/node_coordinates"].shape[0]}
     if "/stress_modes/cell_centres" in data.datasets:
         sizes["c"] = data.datasets["/stress_modes/cell_centres"].shape[0]
+    if "/mesh/cells" in data.datasets:
+        _check_cells(source, data.datasets["/mesh/cells"], sizes)
     for p, shape in {**REQUIRED, **{k: v for k, v in OPTIONAL.items() if k in data.datasets}}.items():
         _check_shape(source, p, data.datasets[p], shape, sizes)
     for name in data.interfaces:
@@ -258,6 +263,19 @@ def validate(data: ModalData, source: str = "modal data") -> None:
     if int(root["n_modes"]) != sizes["m"] or int(root["n_nodes"]) != sizes["n"]:
         raise InputError(f"{source}: root attributes say {root['n_modes']} modes and {root['n_nodes']} nodes, the "
                          f"datasets hold {sizes['m']} and {sizes['n']}: the file is inconsistent")
+
+
+def _check_cells(source, cells, sizes) -> None:
+    """/mesh/cells: 4 or 8 corners per cell, node indices in range; sets sizes c (cells) and corners."""
+    shape = np.shape(cells)
+    if len(shape) != 2 or shape[1] not in (4, 8):
+        raise InputError(f"{source}: dataset /mesh/cells has shape {shape}; the schema needs (c, 4) tetrahedra "
+                         "or (c, 8) hexahedra")
+    sizes.setdefault("c", shape[0])
+    sizes["corners"] = shape[1]
+    if shape[0] and (np.min(cells) < 0 or np.max(cells) >= sizes["n"]):
+        raise InputError(f"{source}: dataset /mesh/cells names nodes {int(np.min(cells))} to {int(np.max(cells))}, "
+                         f"outside the {sizes['n']} nodes of /mesh/node_coordinates: the file is inconsistent")
 
 
 def _check_shape(source, path, arr, shape, sizes) -> None:

@@ -293,6 +293,7 @@ def _json(obj) -> str:
 def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, say, command_line="", timings=None):
     """(datasets, attrs) of the modal data file; complete on rank 0 (other ranks: partial, unused)."""
     from reference import dolfinx_compat as dfx
+    from reference.cell_nodes import cell_corner_nodes
     from reference.patch_nodes import patch_nodes
 
     eb = model.eb
@@ -303,6 +304,9 @@ def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, 
     ds: dict[str, np.ndarray] = {}
     at: dict[str, dict] = {}
     ds["/mesh/node_coordinates"] = X
+    cells = _gather_rows(comm, cell_corner_nodes(eb))
+    if comm.rank == 0:
+        ds["/mesh/cells"] = cells            # corners of every cell, VTK order: the field output's topology
     ds["/modes/kinds"] = np.array(modes.kinds, dtype=str)
     ds["/modes/generators"] = np.array(modes.generators, dtype=str)
     ds["/modes/frequencies_hz"] = np.asarray(modes.frequencies_hz, dtype=float)

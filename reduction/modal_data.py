@@ -56,15 +56,15 @@ REQUIRED: dict[str, tuple] = {
 # Present when the body file asks for them.
 OPTIONAL: dict[str, tuple] = {
     "/modes/shapes": ("3n", "m"),
-    # the cells' corner nodes (indices into /mesh/node_coordinates, VTK order; reference/cell_nodes.py),
-    # for field output: c cells of 4 (tetrahedra) or 8 (hexahedra) corners
-    "/mesh/cells": ("c", "corners"),
     "/stress_modes/values": ("m", "c", 6),
     "/stress_modes/cell_centres": ("c", 3),
     # model C (options.second_order): the quadratic and cubic SVK stiffness of the modes
     "/second_order/k2": ("m", "m", "m"),
     "/second_order/k3": ("m", "m", "m", "m"),
 }
+# Optional too: the cells' corner nodes (indices into /mesh/node_coordinates, VTK order;
+# reference/cell_nodes.py) for field output, (c, 4) tetrahedra or (c, 8) hexahedra (checked by _check_cells).
+CELLS = "/mesh/cells"
 # Per interface <name>: Bᵀφ of every mode and the patch nodes (indices into /mesh/node_coordinates).
 INTERFACE_DATASETS: dict[str, tuple] = {"motion": (6, "m"), "nodes": ("k",), "weights": ("k",)}
 # Per unit load case <case> of /geometric_stiffness: Φᵀ K̂_geo Φ.
@@ -245,8 +245,8 @@ def validate(data: ModalData, source: str = "modal data") -> None:
              "n": data.datasets["/mesh/node_coordinates"].shape[0]}
     if "/stress_modes/cell_centres" in data.datasets:
         sizes["c"] = data.datasets["/stress_modes/cell_centres"].shape[0]
-    if "/mesh/cells" in data.datasets:
-        _check_cells(source, data.datasets["/mesh/cells"], sizes)
+    if CELLS in data.datasets:
+        _check_cells(source, data.datasets[CELLS], sizes)
     for p, shape in {**REQUIRED, **{k: v for k, v in OPTIONAL.items() if k in data.datasets}}.items():
         _check_shape(source, p, data.datasets[p], shape, sizes)
     for name in data.interfaces:
@@ -266,13 +266,14 @@ def validate(data: ModalData, source: str = "modal data") -> None:
 
 
 def _check_cells(source, cells, sizes) -> None:
-    """/mesh/cells: 4 or 8 corners per cell, node indices in range; sets sizes c (cells) and corners."""
+    """/mesh/cells: 4 or 8 corners per cell, as many cells as the stress modes', node indices in range."""
     shape = np.shape(cells)
     if len(shape) != 2 or shape[1] not in (4, 8):
         raise InputError(f"{source}: dataset /mesh/cells has shape {shape}; the schema needs (c, 4) tetrahedra "
                          "or (c, 8) hexahedra")
-    sizes.setdefault("c", shape[0])
-    sizes["corners"] = shape[1]
+    if sizes.setdefault("c", shape[0]) != shape[0]:
+        raise InputError(f"{source}: dataset /mesh/cells has {shape[0]} cells, /stress_modes/cell_centres "
+                         f"{sizes['c']}: the file is inconsistent")
     if shape[0] and (np.min(cells) < 0 or np.max(cells) >= sizes["n"]):
         raise InputError(f"{source}: dataset /mesh/cells names nodes {int(np.min(cells))} to {int(np.max(cells))}, "
                          f"outside the {sizes['n']} nodes of /mesh/node_coordinates: the file is inconsistent")

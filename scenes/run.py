@@ -50,7 +50,8 @@ def check_results_folder(out_dir: str, name: str | None = None) -> None:
 
 def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cache: str | None = None,
               overrides: dict | None = None, body_overrides: dict | None = None, plots: bool = True,
-              progress=None, progress_every_s: float = 10.0, out_name: str | None = None) -> SceneRun:
+              progress=None, progress_every_s: float = 10.0, out_name: str | None = None,
+              fields=None) -> SceneRun:
     """Check, plan, reduce what is missing, simulate and write the results of the scene file ``path``.
 
     Collective on ``comm``: the reductions run on every rank, the multibody run and the files on rank 0.
@@ -59,7 +60,9 @@ def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cach
     ``cache``: the modal data cache (default .nomo-cache/ beside the scene). Results go to ``out_dir``:
     results.h5, outputs.csv, summary.json and (``plots``) plots/*.png, staged and renamed. ``progress``
     receives progress lines (the integrator's every ``progress_every_s`` s of wall time); ``out_name``
-    names ``out_dir`` in input errors. Every input is checked before any work.
+    names ``out_dir`` in input errors. ``fields`` (a scenes.fields.FieldOptions): also the deformed bodies
+    over time, fields.xdmf + fields.h5 and the animation (scenes/fields.py). Every input is checked
+    before any work.
     """
     from scenes.plan import make_plan
     from scenes.simulate import build_system, ensure_modal_data, load_scene_with, run_setup, write_results
@@ -69,6 +72,10 @@ def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cach
     sc = scene.with_variant(variant)                  # checks the name before any work
     out_dir = os.path.abspath(out_dir)
     check_results_folder(out_dir, out_name)
+    if fields is not None:
+        from scenes.fields import check_field_options
+
+        check_field_options(fields, sc.output["dt"])
 
     plan = make_plan(scene, variant, cache)
     say(f"scene {sc.title}: {len(sc.bodies)} bodies, {len(sc.joints)} joints, {len(sc.forces)} force "
@@ -87,7 +94,18 @@ def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cach
             f"{setup.system.n_c} constraint equations; dt {sc.solver['dt']:g} s to t_end {sc.t_end:g} s")
         outcome = run_setup(setup, progress=progress, every_s=progress_every_s)
         outcome.summary["variant"] = variant
+        if fields is not None:
+            from scenes.fields import write_scene_fields
+
+            say(f"fields: the deformed bodies every {fields.dt or sc.output['dt']:g} s"
+                + (" and the animation" if fields.animation else ""))
+            info = write_scene_fields(out_dir, outcome, paths, fields, title=sc.title)
+            outcome.summary["fields"] = {k: v for k, v in info.items() if k != "files"}
+            say(f"fields: {info['frames']} frames, deformation magnified {info['magnification']:g} times: "
+                + ", ".join(os.path.basename(f) for f in info["files"]))
         files = write_results(out_dir, outcome, variant, plots=plots)
+        if fields is not None:
+            files += info["files"]
         outcome.summary["files"] = files
         say(f"wrote {len(files)} files to {out_dir}")
         held["outcome"] = outcome

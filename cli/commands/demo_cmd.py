@@ -3,7 +3,9 @@
 The solar-array wing deployment (scenes/library/solar_array_deployment.toml) on a coarse mesh of
 the default yoke and panel (body-file override ``mesh.size = 0.3``): the plan, the reductions it
 needs (cached in DIR/cache), the 500 s simulation (jump-out, motor from 250 s, latching near 360 s)
-and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json.
+and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json, the deformed bodies
+every 5 s (fields.xdmf + fields.h5, for ParaView) and their animation (animation.mp4, or .gif where
+matplotlib finds no ffmpeg).
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from core.console import Console
 
 DEMO_SCENE = "solar_array_deployment"
 DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployment needs the modes, not stresses
+DEMO_FIELDS_DT = 5.0     # s between field frames: 101 frames of the 500 s run (a 10 s movie at 10 frames/s)
 
 
 def register(sub) -> None:
@@ -24,6 +27,8 @@ def register(sub) -> None:
     p.add_argument("--t-end", type=float, default=None, metavar="S", help="simulate S seconds instead of the "
                                                                          "scene's 500 s")
     p.add_argument("--variant", metavar="NAME", help="one of the scene's model variants")
+    p.add_argument("--fields-dt", type=float, metavar="S", help=f"time between the field and animation frames "
+                                                               f"(default {DEMO_FIELDS_DT:g} s)")
     p.set_defaults(run=run)
 
 
@@ -40,7 +45,11 @@ def run(args) -> int:
     con.out(format_info(system_info()))
     con.out()
     out = os.path.abspath(args.output)
+    from scenes.fields import FieldOptions
+
+    fields = FieldOptions(dt=DEMO_FIELDS_DT if args.fields_dt is None else args.fields_dt, animation=True)
     run = run_scene(path_for(DEMO_SCENE), out, comm=comm, variant=args.variant, cache=os.path.join(out, "cache"),
+                    fields=fields,
                     overrides={} if args.t_end is None else {"t_end": args.t_end},
                     body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")
     con.out(format_summary(run.summary, out))

@@ -25,6 +25,16 @@ def register(sub) -> None:
     p.add_argument("--body-set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a body-file value of every flexible body, e.g. --body-set mesh.size=0.3 "
                         "(a coarse mesh; repeatable)")
+    p.add_argument("--fields", action="store_true",
+                   help="also write the deformed bodies over time: DIR/fields.xdmf + fields.h5 for ParaView "
+                        "(Warp By Vector 'deformation' shows it magnified)")
+    p.add_argument("--fields-dt", type=float, metavar="S",
+                   help="time between field frames (s; default the scene's output.dt; not finer than it)")
+    p.add_argument("--fields-scale", type=float, metavar="S",
+                   help="magnification of the deformation in the file and the animation (default automatic: "
+                        "the largest deformation 5 %% of the scene's size)")
+    p.add_argument("--animation", action="store_true",
+                   help="also render DIR/animation.mp4 (ffmpeg) or .gif from the field frames (implies --fields)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--json", action="store_true", help="print the JSON summary on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -42,7 +52,12 @@ def run(args) -> int:
     path = resolve(args.scene)
     stem = os.path.splitext(os.path.basename(path))[0]
     outdir = os.path.abspath(args.output or (stem + (f"-{args.variant}" if args.variant else "")))
-    run = run_scene(path, outdir, comm=comm, variant=args.variant, cache=args.cache,
+    fields = None
+    if args.fields or args.animation or args.fields_dt is not None or args.fields_scale is not None:
+        from scenes.fields import FieldOptions
+
+        fields = FieldOptions(dt=args.fields_dt, scale=args.fields_scale, animation=args.animation)
+    run = run_scene(path, outdir, comm=comm, variant=args.variant, cache=args.cache, fields=fields,
                     overrides=parse_overrides(args.set, example="t_end=20"),
                     body_overrides=parse_overrides(args.body_set, "--body-set", "mesh.size=0.3"),
                     plots=not args.no_plots, progress=con.progress, out_name=f"-o {args.output}")

@@ -207,3 +207,22 @@ def test_states_between_output_times_are_interpolated():
     assert abs(q[1, 0] - 0.275 ** 2) <= 0.1 ** 2 / 4           # linear interpolation of t²: error ≤ Δt²/4
     with pytest.raises(Exception, match="outside the run"):
         body_states(res, "b", [1.5])
+
+
+def test_cells_are_checked_and_an_old_file_is_named():
+    """/mesh/cells round-trips through validate; bad ones and their absence are named with the fix."""
+    from core.errors import InputError
+    from reduction.modal_data import ModalData, validate
+    from tests.multibody.bodies import plate_data
+
+    data = plate_data(4)
+    shape = mesh_shape(data, "plate", 4)
+    assert shape.cells.shape == (8 * 6 * 1, 8) and shape.nodes.shape == (9 * 7 * 2, 3)
+    # the lattice grid's faces on its surface: 2·(8·6) + 2·(8·1) + 2·(6·1) quads
+    assert shape.boundary_faces().shape == (2 * 48 + 2 * 8 + 2 * 6, 4)
+    for bad, words in ((data["/mesh/cells"][:, :5], "shape"), (data["/mesh/cells"] + 200, "outside the 126 nodes")):
+        with pytest.raises(InputError, match=words):
+            validate(ModalData({**data.datasets, "/mesh/cells": bad}, data.attrs, "p.h5"), "p.h5")
+    old = ModalData({k: v for k, v in data.datasets.items() if k != "/mesh/cells"}, data.attrs, "p.h5")
+    with pytest.raises(InputError, match="p.h5: no /mesh/cells .* older nomo"):
+        mesh_shape(old, "plate", 4)

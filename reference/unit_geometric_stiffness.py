@@ -60,6 +60,7 @@ import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from core.console import Meter, MeterLine
 from core.errors import InputError, NumericalError
 from core.files import atomic_file
 from core.parallel import run_on_root
@@ -270,10 +271,12 @@ def unit_geometric_stiffness(model: ReferenceModel, cases=None, free: bool | Non
         raise InputError(f"unit geometric stiffness: cases {names} name one case twice")
     solver = UnitLoadSolver(model, free=free)
     out = {}
+    meter = Meter(len(cases), "cases")
     try:
         for i, case in enumerate(cases):
             if progress:
-                progress(f"unit geometric stiffness: case {case.name} ({i + 1}/{len(cases)})")
+                progress(MeterLine(f"{meter.line(i, 'unit geometric stiffness')}; case {case.name} "
+                                   f"({i + 1}/{len(cases)})"))
             f = solver.load_vector(case)
             out[case.name] = solver.geometric_stiffness(f)
             f.destroy()

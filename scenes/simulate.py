@@ -340,17 +340,18 @@ def run_setup(setup: Setup, progress=None, every_s: float = 10.0) -> Outcome:
     sv = sc.solver
     integ = GeneralizedAlpha(setup.system, sv["dt"], rho_inf=sv["rho_inf"], tol=sv["tol"], outputs=setup.outputs,
                              output_every=sv["output_every"])
+    from core.console import Meter, MeterLine
+
     wall = time.perf_counter()
-    last = [wall]
+    meter = Meter(sc.t_end, "s simulated", every_s=every_s)
+    meter.due(0.0)                                  # the first line after every_s of wall time
 
     def report(t, n, n_steps):
-        now = time.perf_counter()
-        if progress is not None and (now - last[0] >= every_s or n == n_steps):
-            last[0] = now
+        if progress is not None and meter.due(t if n < n_steps else sc.t_end):
             c = integ.counters
-            progress(f"t = {t:9.3f} s of {sc.t_end:g} s ({100.0 * n / n_steps:5.1f} %), {c.steps} steps, "
-                     f"{c.newton_iterations} Newton iterations, {c.rejected_steps} rejected, "
-                     f"{len(integ.events)} events")
+            progress(MeterLine(f"{meter.line(min(t, sc.t_end), 'integrator')}; {c.steps} steps, "
+                               f"{c.newton_iterations} Newton iterations, {c.rejected_steps} rejected, "
+                               f"{len(integ.events)} events"))
 
     res = integ.run(sc.t_end, progress=report)
     wall_s = time.perf_counter() - wall

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from core.console import Meter, MeterLine
 from reference.analyses.transient.options import Settings, parse_options
 from reference.analyses.transient.recorder import Recorder
 from reference.analyses.transient.stepper import Stepper
@@ -40,13 +41,15 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
     recorder = Recorder(model, sys, s)
     recorder.start(stepper.u, stepper.v)
     every = max(1, int(round(s.n_steps / 20)))
+    meter = Meter(s.n_steps, "steps")
     for n in range(s.n_steps):
         iterations = stepper.advance(n)
         recorder.record(n + 1, stepper, iterations)
         stepper.accept()
         if (n + 1) % every == 0 or n + 1 == s.n_steps:
             extra_msg = f", Newton {iterations} it, {stepper.factorizations} factorisations" if s.nonlinear else ""
-            say(f"time {stepper.times[n + 1]:.4g}/{s.t_end:.4g} s, step {n + 1}/{s.n_steps}{extra_msg}")
+            say(MeterLine(f"{meter.line(n + 1, 'transient')}; time {stepper.times[n + 1]:.4g}/{s.t_end:.4g} s"
+                          f"{extra_msg}"))
     result = recorder.result(stepper, given=u0 is not None or v0 is not None)
     recorder.destroy()
     stepper.destroy()

@@ -56,7 +56,7 @@ def test_console_rewrites_meter_lines_in_place_on_a_terminal_only():
     con.progress(m.line(6))
     con.progress("reduction done")
     text = tty.getvalue()
-    assert text.count("\r\x1b[2K") == 2 and text.count("\n") == 1     # two in place, then one ended line
+    assert text.count("\r\x1b[2K") == 2 and text.count("\n") == 2     # two in place, ended, then a plain line
     assert text.endswith("reduction done\n")
     log = io.StringIO()                                                # a log file or a pipe: plain lines
     con = Console(Rank(0), stream=log)

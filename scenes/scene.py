@@ -26,7 +26,7 @@ JOINT_TYPES = ("revolute", "spherical", "fixed", "prismatic")
 AXIS_JOINTS = ("revolute", "prismatic")
 FORCE_TYPES = ("spring_damper", "torsion_spring", "constant_torque", "cable_loop", "motor", "latch", "point_force")
 PROFILES = ("smooth_step", "ramp")
-OUTPUT_QUANTITIES = ("hinge_angles", "cable_forces", "latch_times", "joint_forces", "modal_coordinates")
+OUTPUT_QUANTITIES = ("hinge_angles", "cable_forces", "latch_times", "joint_forces", "modal_coordinates", "stresses")
 # x..rz: the marker's motion in the inertial frame (displacement from t = 0 and rotation vector of
 # Q Q₀ᵀ); ex..erz: its elastic motion in the body frame (U q, Θ q: the paper's "flexible displacements")
 MARKER_QUANTITIES = ("x", "y", "z", "rx", "ry", "rz", "ex", "ey", "ez", "erx", "ery", "erz")

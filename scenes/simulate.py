@@ -113,6 +113,8 @@ class Setup:
     outputs: dict = field(default_factory=dict)      # name -> function(state) -> float
     units: dict = field(default_factory=dict)        # output name -> unit
     groups: dict = field(default_factory=dict)       # plot/CSV group -> [output names]
+    modal_paths: dict = field(default_factory=dict)  # flexible body name -> its modal data file
+    stress: dict = field(default_factory=dict)       # body name -> multibody.stress.StressRecovery ("stresses")
 
 
 def _placement_point(scene_body, body, marker: str) -> np.ndarray:
@@ -231,7 +233,7 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
             if motor.joint is latch.joint:
                 _release_on_latch(latch, motor)
 
-    setup = Setup(scene, sys, bodies, joints, forces, latches, motors)
+    setup = Setup(scene, sys, bodies, joints, forces, latches, motors, modal_paths=dict(modal_paths))
     _define_outputs(setup)
     return setup
 
@@ -284,6 +286,8 @@ def _define_outputs(setup: Setup) -> None:
             for k in range(b.n_modes):
                 add(f"modal_coordinates.{name}", f"q.{name}.{k + 1}",
                     (lambda st, b=b, k=k: float(st.body(b).q[k])), "kg^0.5 m")
+    if "stresses" in q:
+        _stress_outputs(setup, add)
     for m in sc.output["markers"]:
         body = setup.bodies[m["body"]]
         mk = body.marker(m["marker"])
@@ -314,6 +318,29 @@ def _define_outputs(setup: Setup) -> None:
                 fn = (lambda st, a=axis, b=body, U=mdef.motion: float(U[3 + a] @ st.body(b).q) if b.n_modes else 0.0)
                 unit = "rad"
             add(f"marker.{label}", f"{label}.{qty}", fn, unit)
+
+
+def _stress_outputs(setup: Setup, add) -> None:
+    """von Mises histories of every flexible body (multibody/stress.py): at each marker (the nearest cell)
+    and the largest over the body ("max"); the peak's place and time go into the summary."""
+    from multibody.stress import StressRecovery
+    from reduction.modal_data import read_modal_data
+
+    for name, b in setup.bodies.items():
+        if not b.n_modes or name not in setup.modal_paths:
+            continue
+        rec = StressRecovery.from_modal_data(read_modal_data(setup.modal_paths[name]), name, b.n_modes)
+        setup.stress[name] = rec
+
+        def vm(st, b=b, rec=rec, key=("von_mises", name)):
+            if key not in st.memo:                  # once per state for all of the body's outputs
+                st.memo[key] = rec.von_mises(st.body(b).q)
+            return st.memo[key]
+
+        add(f"stresses.{name}", f"von_mises.{name}.max", (lambda st, vm=vm: float(vm(st).max())), "Pa")
+        for marker, d in b.markers.items():
+            c = rec.nearest_cell(d.point)
+            add(f"stresses.{name}", f"von_mises.{name}.{marker}", (lambda st, vm=vm, c=c: float(vm(st)[c])), "Pa")
 
 
 def _reaction_norm(sys, state, name) -> float:
@@ -378,10 +405,11 @@ def summarise(setup: Setup, res, wall_s: float) -> dict:
             k = int(np.argmax(np.abs(v)))
             peaks[name] = {"value": float(v.flat[k]), "t": float(res.t[k]), "unit": setup.units.get(name, "")}
     spread = _hinge_spread(setup, res)
+    stress = {name: rec.peak(res.t, res.body(name)["q"]) for name, rec in setup.stress.items()}
     c = res.counters.as_dict()
     return {"scene": setup.scene.source, "title": setup.scene.title, "t_end": float(res.t[-1]),
             "final_joint_angles_deg": final, "latch_times_s": latch_times, "peaks": peaks,
-            "hinge_spread": spread, "counters": c,
+            "hinge_spread": spread, "stress_peaks": stress, "counters": c,
             "drift": {"max_constraint": res.max_constraint, "max_velocity_constraint": res.max_velocity_constraint,
                       "newton_constraint": res.newton_constraint, "initial_gap": res.initial_gap},
             "events": [{"t": float(t), "event": e} for t, e in res.events],

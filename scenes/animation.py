@@ -43,39 +43,86 @@ def write_animation(stem: str, sf, scale: float, *, title: str = "", fps: float 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib import animation
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     kind = encoder()
     path = stem + (".mp4" if kind == "ffmpeg" else ".gif")
     idx = list(range(sf.times.size)) if frames is None else list(frames)
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for i in idx:
-        for polys in frame_polygons(sf, i, scale).values():
-            pts = polys.reshape(-1, 3)
-            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-    centre, half = 0.5 * (lo + hi), 0.5 * max(float((hi - lo).max()), 1e-9) * 1.05
-    fig = plt.figure(figsize=(6.4, 5.6))
-    ax = fig.add_subplot(projection="3d")
+    limits = _limits(p for i in idx for p in frame_polygons(sf, i, scale).values())
+    fig, ax = _figure(plt)
     writer = (animation.FFMpegWriter if kind == "ffmpeg" else animation.PillowWriter)(fps=fps)
     kinds = {s.name: s.kind for s in sf.shapes}
     with atomic_file(path) as tmp:
         with writer.saving(fig, tmp, dpi):
             for i in idx:
-                ax.cla()
-                for name, polys in frame_polygons(sf, i, scale).items():
-                    ax.add_collection3d(Poly3DCollection(polys, facecolors=_shade(polys, COLOURS[kinds[name]]),
-                                                         edgecolors=(0, 0, 0, 0.15), linewidths=0.2))
-                for a, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-                    set_lim(centre[a] - half, centre[a] + half)
-                ax.set_box_aspect((1, 1, 1))
-                ax.set_xlabel("x [m]")
-                ax.set_ylabel("y [m]")
-                ax.set_zlabel("z [m]")
-                ax.view_init(elev=20, azim=-50)
-                ax.set_title(caption(float(sf.times[i]), scale, title), fontsize=9)
+                _draw(ax, frame_polygons(sf, i, scale), kinds, limits, caption(float(sf.times[i]), scale, title))
                 writer.grab_frame()
     plt.close(fig)
     return path
+
+
+def render_frame(xdmf_path: str, t: float, png_path: str, *, scale: float | None = None, title: str | None = None,
+                 dpi: int = 110) -> float:
+    """One frame of a field file (`nomo simulate --fields`) rendered to a PNG: the frame nearest ``t`` (s),
+    deformation magnified by ``scale`` (default the file's magnification); the frame's time.
+
+    Drawn from what the file holds (scenes.field_file.read_field_file), as ParaView would read it.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from multibody.fields import CORNERS, BodyShape
+    from scenes.field_file import read_field_file
+
+    f = read_field_file(xdmf_path)
+    i = int(np.argmin(np.abs(f["time"] - t)))
+    s = f["magnification"] if scale is None else float(scale)
+    polys, kinds = {}, {}
+    for name, (geo, dfm) in f["frames"][i].items():
+        cells = f["cells"][name]
+        shape = BodyShape(name, geo, cells, CORNERS[cells.shape[1]], np.zeros((geo.shape[0], 3, 0)),
+                          f["node_ids"][name], "box" if np.all(f["node_ids"][name] < 0) else "mesh")
+        polys[name] = (geo.astype(float) + s * dfm)[shape.boundary_faces()]
+        kinds[name] = shape.kind
+    fig, ax = _figure(plt)
+    _draw(ax, polys, kinds, _limits(polys.values()), caption(float(f["time"][i]), s, title or ""))
+    with atomic_file(png_path) as tmp:
+        fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    return float(f["time"][i])
+
+
+def _figure(plt):
+    fig = plt.figure(figsize=(6.4, 5.6))
+    return fig, fig.add_subplot(projection="3d")
+
+
+def _limits(polygon_sets) -> tuple[np.ndarray, float]:
+    """(centre, half width) of the cube around every drawn point, 5 % margin."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for polys in polygon_sets:
+        pts = polys.reshape(-1, 3)
+        lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+    return 0.5 * (lo + hi), 0.5 * max(float((hi - lo).max()), 1e-9) * 1.05
+
+
+def _draw(ax, polys_by_body: dict, kinds: dict, limits, text: str) -> None:
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    centre, half = limits
+    ax.cla()
+    for name, polys in polys_by_body.items():
+        ax.add_collection3d(Poly3DCollection(polys, facecolors=_shade(polys, COLOURS[kinds[name]]),
+                                             edgecolors=(0, 0, 0, 0.15), linewidths=0.2))
+    for a, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
+        set_lim(centre[a] - half, centre[a] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.view_init(elev=20, azim=-50)
+    ax.set_title(text, fontsize=9)
 
 
 def _shade(polys: np.ndarray, colour: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from PIL import Image
 from multibody import GeneralizedAlpha, RevoluteJoint, System, flexible_body
 from multibody.system import rotation_about
 from reduction.modal_data import write_modal_data
-from scenes.animation import caption, frame_polygons, write_animation
+from scenes.animation import caption, frame_polygons, render_frame, write_animation
 from scenes.field_file import read_field_file
 from scenes.fields import SceneFields, nice_floor
 from tests.conftest import run_nomo
@@ -52,6 +52,10 @@ def test_rod_box_follows_the_hinge_angle(tmp_path):
         a = math.sqrt(6 * (2 * MASS * L ** 2 / 12 - 1e-3) / MASS)
         assert np.allclose(far, (L / 2 + a / 2) * np.array([math.cos(theta), math.sin(theta), 0.0]), atol=1e-6), \
             (ti, far, theta)
+    # one frame rendered from the file alone (what docs/fields.md shows): the frame nearest 1.2 s is 1.0 s
+    assert render_frame(str(out / "fields.xdmf"), 1.2, str(tmp_path / "frame.png"), title="rod") == 1.0
+    with Image.open(tmp_path / "frame.png") as im:
+        assert (np.asarray(im.convert("RGB"), dtype=float).sum(axis=2) < 600).mean() > 0.001   # the box is drawn
     gif = next(out.glob("animation.*"))
     if gif.suffix == ".gif":
         with Image.open(gif) as im:

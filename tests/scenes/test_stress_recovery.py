@@ -42,6 +42,7 @@ def test_von_mises_of_simple_states():
 
 def _nodal_cell_stresses(folder):
     """{t: (cells, 6)} cell-mean stresses of the reference's field snapshots, and the cells' centres."""
+    from reference import dolfinx_compat as dfx
     from reference.case import load_case
     from reference.model import build_model
     from reference.stress_modes import CellStress
@@ -61,7 +62,7 @@ def _nodal_cell_stresses(folder):
     assert dist.max() < 1e-9                       # the same P2 nodes
     cs = CellStress(eb)
     u = eb.function("u")
-    vec = u.x.petsc_vec if hasattr(u.x, "petsc_vec") else u.vector
+    vec = dfx.petsc_vec(u)
     out = {}
     for t, field in fields.items():
         vec.setArray(field[match].reshape(-1))

@@ -19,7 +19,7 @@ COLOURS = {"mesh": np.array([0.55, 0.70, 0.90]), "box": np.array([0.70, 0.70, 0.
 def frame_polygons(sf, i: int, scale: float) -> dict:
     """{body: (f, 3 | 4, 3)} the surface faces of every body in frame ``i``, deformation magnified by ``scale`` (m)."""
     return {shape.name: (geo + scale * dfm)[faces]
-            for shape, faces, (geo, dfm) in zip(sf.shapes, sf.faces, sf.frame(i))}
+            for shape, faces, (geo, dfm, _) in zip(sf.shapes, sf.faces, sf.frame(i))}
 
 
 def caption(t: float, scale: float, title: str = "") -> str:

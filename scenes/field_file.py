@@ -6,7 +6,8 @@
                   /bodies/<body>/cells (c, 4 | 8) int64, /bodies/<body>/node_ids (k,) (indices into the
                   modal data file's nodes; -1 for a box), /frames/<i>/<body>/geometry (k, 3) the
                   rigidly placed nodes r + A X, /frames/<i>/<body>/deformation (k, 3) A Φ q in inertial
-                  axes (m); /time (T,) s; root attributes schema, scene, magnification
+                  axes (m); /frames/<i>/<body>/von_mises (c,) Pa per cell, for bodies with stress modes;
+                  /time (T,) s; root attributes schema, title, magnification
 
 The node positions of the deformed body are geometry + deformation; ParaView shows the deformation
 magnified by s with the filter *Warp By Vector* (vector: deformation, scale factor s); the file's
@@ -32,8 +33,8 @@ def write_field_file(xdmf_path: str, shapes: list, times: np.ndarray, frames, *,
     """Write ``fields.xdmf`` and its ``.h5`` beside it; the two paths.
 
     shapes: [multibody.fields.BodyShape]; times (T,) s; frames: an iterable of T lists, one
-    (geometry (k, 3), deformation (k, 3)) pair per shape (so that a long run is written frame by
-    frame). ``comm``: the communicator of staged_files (default COMM_SELF: one writer).
+    (geometry (k, 3), deformation (k, 3)[, von Mises (c,) or None]) tuple per shape (so that a long run
+    is written frame by frame). ``comm``: the communicator of staged_files (default COMM_SELF: one writer).
     """
     import h5py
 
@@ -63,11 +64,15 @@ def write_field_file(xdmf_path: str, shapes: list, times: np.ndarray, frames, *,
             n = 0
             for i, frame in enumerate(frames):
                 body_grids = []
-                for s, (geo, dfm) in zip(shapes, frame):
+                for s, entry in zip(shapes, frame):
+                    geo, dfm = entry[0], entry[1]
+                    vm = entry[2] if len(entry) > 2 else None
                     base = f"frames/{i:06d}/{s.name}"
                     h.create_dataset(f"{base}/geometry", data=np.asarray(geo, dtype=np.float32))
                     h.create_dataset(f"{base}/deformation", data=np.asarray(dfm, dtype=np.float32))
-                    body_grids.append(_grid_xml(s, h5_name, base))
+                    if vm is not None:
+                        h.create_dataset(f"{base}/von_mises", data=np.asarray(vm, dtype=np.float32))
+                    body_grids.append(_grid_xml(s, h5_name, base, vm is not None))
                 grids.append(f'    <Grid Name="frame {i}" GridType="Collection" CollectionType="Spatial">\n'
                              f'      <Time Value="{times[i]!r}"/>\n' + "".join(body_grids) + "    </Grid>\n")
                 n += 1
@@ -82,9 +87,12 @@ def write_field_file(xdmf_path: str, shapes: list, times: np.ndarray, frames, *,
     return [xdmf_path, h5_path]
 
 
-def _grid_xml(s, h5_name: str, base: str) -> str:
+def _grid_xml(s, h5_name: str, base: str, stress: bool = False) -> str:
     c, corners = s.cells.shape
     k = s.nodes.shape[0]
+    vm = ('        <Attribute Name="von_mises" AttributeType="Scalar" Center="Cell">\n'
+          f'          <DataItem Format="HDF" NumberType="Float" Precision="4" Dimensions="{c}">'
+          f'{h5_name}:/{base}/von_mises</DataItem>\n        </Attribute>\n') if stress else ""
     return (f'      <Grid Name="{s.name}" GridType="Uniform">\n'
             f'        <Topology TopologyType="{TOPOLOGY[s.cell_type]}" NumberOfElements="{c}" '
             f'NodesPerElement="{corners}">\n'
@@ -96,15 +104,16 @@ def _grid_xml(s, h5_name: str, base: str) -> str:
             '        <Attribute Name="deformation" AttributeType="Vector" Center="Node">\n'
             f'          <DataItem Format="HDF" NumberType="Float" Precision="4" Dimensions="{k} 3">'
             f'{h5_name}:/{base}/deformation</DataItem>\n        </Attribute>\n'
-            '      </Grid>\n')
+            + vm + '      </Grid>\n')
 
 
 def read_field_file(xdmf_path: str) -> dict:
     """The time series back from the XDMF (its structure) and the .h5 (the arrays): for tests and renders.
 
     {"time": (T,), "magnification": s, "frames": [{body: (geometry (k, 3), deformation (k, 3))}],
-    "cells": {body: (c, corners)}, "node_ids": {body: (k,)}}: what each frame's Grid points to, read
-    through the XDMF's DataItem paths (so a test checks what ParaView would read).
+    "von_mises": [{body: (c,)}] (bodies with stress modes), "cells": {body: (c, corners)},
+    "node_ids": {body: (k,)}}: what each frame's Grid points to, read through the XDMF's DataItem
+    paths (so a test checks what ParaView would read).
     """
     import xml.etree.ElementTree as ET
 
@@ -114,7 +123,8 @@ def read_field_file(xdmf_path: str) -> dict:
     root = ET.parse(xdmf_path).getroot()
     info = {i.get("Name"): i.get("Value") for i in root.iter("Information")}
     temporal = root.find("Domain/Grid")
-    out = {"time": [], "frames": [], "cells": {}, "node_ids": {}, "magnification": float(info["magnification"])}
+    out = {"time": [], "frames": [], "von_mises": [], "cells": {}, "node_ids": {},
+           "magnification": float(info["magnification"])}
     files: dict = {}
 
     def item(el):
@@ -126,7 +136,7 @@ def read_field_file(xdmf_path: str) -> dict:
     try:
         for frame in temporal.findall("Grid"):
             out["time"].append(float(frame.find("Time").get("Value")))
-            bodies = {}
+            bodies, stresses = {}, {}
             for g in frame.findall("Grid"):
                 name = g.get("Name")
                 if name not in out["cells"]:
@@ -134,7 +144,10 @@ def read_field_file(xdmf_path: str) -> dict:
                     out["node_ids"][name] = files[next(iter(files))][f"bodies/{name}/node_ids"][()]
                 att = {a.get("Name"): a for a in g.findall("Attribute")}
                 bodies[name] = (item(g.find("Geometry/DataItem")), item(att["deformation"].find("DataItem")))
+                if "von_mises" in att:
+                    stresses[name] = item(att["von_mises"].find("DataItem"))
             out["frames"].append(bodies)
+            out["von_mises"].append(stresses)
     finally:
         for f in files.values():
             f.close()

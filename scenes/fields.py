@@ -73,15 +73,18 @@ class SceneFields:
             self.shapes.append(body_shape(body, data))
             self.states.append(body_states(result, name, self.times))
         self.faces = [s.boundary_faces() for s in self.shapes]     # the surfaces an animation draws
+        # von Mises per drawn cell where the file has stress modes (multibody/stress.py)
+        self.stress = [_stress_of(path_data, shape, body.n_modes) for shape, path_data, body in
+                       zip(self.shapes, [modal_paths.get(n) for n in bodies], bodies.values())]
 
-    def frame(self, i: int) -> list[tuple[np.ndarray, np.ndarray]]:
-        """[(r + A X (k, 3), A Φ q (k, 3))] of every body at times[i] (m, inertial)."""
+    def frame(self, i: int) -> list[tuple]:
+        """[(r + A X (k, 3), A Φ q (k, 3), von Mises per cell (c,) Pa or None)] of every body at times[i] (m)."""
         from multibody.fields import placed
 
         out = []
-        for shape, (r, A, q) in zip(self.shapes, self.states):
+        for shape, (r, A, q), st in zip(self.shapes, self.states, self.stress):
             g, d = placed(shape, r[i:i + 1], A[i:i + 1], q[i:i + 1])
-            out.append((g[0], d[0]))
+            out.append((g[0], d[0], None if st is None else st[0].von_mises(q[i])[st[1]]))
         return out
 
     def frames(self):
@@ -92,7 +95,7 @@ class SceneFields:
         """(the diagonal of the box around every placed node over the run (m), the largest |deformation| (m))."""
         lo, hi, peak = np.full(3, np.inf), np.full(3, -np.inf), 0.0
         for fr in self.frames():
-            for g, d in fr:
+            for g, d, _ in fr:
                 lo, hi = np.minimum(lo, g.min(axis=0)), np.maximum(hi, g.max(axis=0))
                 if d.size:
                     peak = max(peak, float(np.linalg.norm(d, axis=1).max()))
@@ -106,6 +109,27 @@ class SceneFields:
         if peak <= 0 or extent <= 0:
             return 1.0
         return max(1.0, nice_floor(VISIBLE_FRACTION * extent / peak))
+
+
+def _stress_of(path, shape, n_modes):
+    """(StressRecovery, the stress cell of each drawn cell) when the body's file has stress modes, else None.
+
+    The drawn cells (/mesh/cells) and the stress cells (/stress_modes/cell_centres) are matched by their
+    centres (the nearest stress cell to the mean of each drawn cell's corners).
+    """
+    if path is None or not n_modes or shape.kind != "mesh":
+        return None
+    from scipy.spatial import cKDTree
+
+    from multibody.stress import StressRecovery
+    from reduction.modal_data import read_modal_data
+
+    data = read_modal_data(path)
+    if "/stress_modes/values" not in data:
+        return None
+    rec = StressRecovery.from_modal_data(data, shape.name, n_modes)
+    centres = shape.nodes[shape.cells].mean(axis=1)
+    return rec, cKDTree(rec.centres).query(centres)[1]
 
 
 def write_scene_fields(outdir: str, outcome, modal_paths: dict, opts: FieldOptions, title: str = "") -> dict:

@@ -119,7 +119,7 @@ def test_the_wing_is_where_the_hinge_angles_put_it(wing):
             for m in ("edge0", "edge1"):
                 u = b.markers[m].motion @ q
                 seats += np.linalg.norm(u[:3]) + 2 * np.linalg.norm(L) * np.linalg.norm(u[3:])
-        geo, dfm = sf.frame(i)[1]
+        geo, dfm, _ = sf.frame(i)[1]
         for scale in (1.0, s):                        # true scale, and as the animation draws it
             polys = frame_polygons(sf, i, scale)["p2"]
             drawn = {}
@@ -145,3 +145,32 @@ def test_animation_frames_are_drawn_and_captioned(wing, tmp_path):
         # something is drawn (not a blank white frame) and the wing moved between the frames
         assert (first.sum(axis=2) < 600).mean() > 0.01
         assert np.abs(first - last).mean() > 1.0
+
+
+def test_field_file_carries_von_mises_of_bodies_with_stress_modes(wing, tmp_path):
+    """A body file with stress modes (here random ones, cells listed in another order than /mesh/cells) gives
+    each frame a cell attribute von_mises = the recovery's σ_v at the frame's q, cell by cell."""
+    from multibody.stress import StressRecovery
+    from reduction.modal_data import ModalData, read_modal_data
+    from scenes.field_file import write_field_file
+
+    data = read_modal_data(wing["paths"]["p1"])
+    cells = np.asarray(data["/mesh/cells"])
+    centres = np.asarray(data["/mesh/node_coordinates"])[cells].mean(axis=1)
+    perm = np.random.default_rng(3).permutation(cells.shape[0])
+    values = np.random.default_rng(4).standard_normal((data.n_modes, cells.shape[0], 6)) * 1e6
+    ds = {**data.datasets, "/stress_modes/values": values, "/stress_modes/cell_centres": centres[perm]}
+    stressed = str(tmp_path / "plate_stress.h5")
+    write_modal_data(stressed, ModalData(ds, data.attrs, stressed))
+    sf = SceneFields(wing["bodies"], wing["result"], {"p1": stressed, "p2": wing["paths"]["p2"]}, 0.3)
+    rec = StressRecovery(values, centres[perm])
+    inverse = np.argsort(perm)                       # drawn cell j is stress cell inverse[j]
+    q = wing["result"].body("p1")["q"]
+    k = int(np.argmin(np.abs(wing["result"].t - 0.6)))
+    geo, dfm, vm = sf.frame(2)[0]
+    assert np.allclose(vm, rec.von_mises(q[k])[inverse], rtol=1e-12)
+    assert sf.frame(2)[1][2] is None                 # p2's file has no stress modes
+    paths = write_field_file(str(tmp_path / "f.xdmf"), sf.shapes, sf.times, sf.frames())
+    back = read_field_file(paths[0])
+    assert set(back["von_mises"][2]) == {"p1"}
+    assert np.allclose(back["von_mises"][2]["p1"], vm, rtol=1e-6)           # float32 in the file

@@ -74,7 +74,7 @@ def write_field_file(xdmf_path: str, shapes: list, times: np.ndarray, frames, *,
                         h.create_dataset(f"{base}/von_mises", data=np.asarray(vm, dtype=np.float32))
                     body_grids.append(_grid_xml(s, h5_name, base, vm is not None))
                 grids.append(f'    <Grid Name="frame {i}" GridType="Collection" CollectionType="Spatial">\n'
-                             f'      <Time Value="{times[i]!r}"/>\n' + "".join(body_grids) + "    </Grid>\n")
+                             f'      <Time Value="{float(times[i])!r}"/>\n' + "".join(body_grids) + "    </Grid>\n")
                 n += 1
             if n != times.size:
                 raise ValueError(f"field output: {n} frames for {times.size} times")

@@ -48,6 +48,25 @@ def check_results_folder(out_dir: str, name: str | None = None) -> None:
         raise InputError(f"{name}: '{out_dir}' is a file; give a folder for the results")
 
 
+def _check_field_data(sc, plan, fields) -> None:
+    """Before any work: each flexible body's file stores what --fields (mode shapes) and the "stresses"
+    output quantity (stress modes) read; the message names the body file and the fix."""
+    from scenes.effects import body_terms
+
+    stresses = "stresses" in sc.output["quantities"]
+    for bp in plan.bodies:
+        if bp.kind != "flexible" or not body_terms(sc.bodies[bp.body].effects).get("flexible"):
+            continue
+        bf = bp.resolved
+        for wanted, have, key, why in ((fields is not None, bf.mode_shapes, "mode_shapes", "--fields draws"),
+                                       (stresses, bf.stress_modes, "stress_modes", "output quantity 'stresses' reads")):
+            if wanted and not have:
+                raise InputError(f"{sc.source}: body '{bp.body}' ({bp.body_file}): the {why} its "
+                                 f"{key.replace('_', ' ')}, which the body file does not store; set "
+                                 f"options.{key} = true there, or set = {{\"options.{key}\" = true}} in "
+                                 f"[bodies.{bp.body}], or --body-set options.{key}=true")
+
+
 def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cache: str | None = None,
               overrides: dict | None = None, body_overrides: dict | None = None, plots: bool = True,
               progress=None, progress_every_s: float = 10.0, out_name: str | None = None,
@@ -78,6 +97,7 @@ def run_scene(path: str, out_dir: str, *, comm, variant: str | None = None, cach
         check_field_options(fields, sc.output["dt"])
 
     plan = make_plan(scene, variant, cache)
+    _check_field_data(sc, plan, fields)
     say(f"scene {sc.title}: {len(sc.bodies)} bodies, {len(sc.joints)} joints, {len(sc.forces)} force "
         f"elements; effects {', '.join(sc.effects) or 'none'}; {len(plan.to_compute)} modal data file(s) to compute")
     t0 = time.perf_counter()

@@ -113,3 +113,15 @@ def test_von_mises_matches_the_nodal_transient(tmp_path):
     assert abs(scale * sp["value_pa"] / peak - 1) < 0.05
     assert np.linalg.norm(np.array(sp["at_m"]) - centres[np.argmax(von_mises(nodal[tn_peak]))]) < 0.1
     assert os.path.isfile(tmp_path / "sim" / "summary.json")
+
+
+def test_stresses_without_stress_modes_are_refused_before_any_work(tmp_path):
+    scene = small_amplitude_scene(tmp_path)
+    for extra, words in ((["--set", 'output.quantities=["stresses"]'], "output quantity 'stresses' reads its stress "
+                          "modes"), (["--fields"], "--fields draws its mode shapes")):
+        body_set = [] if extra[0] == "--set" else ["--body-set", "options.mode_shapes=false"]
+        p = run_nomo(["simulate", scene, "-o", tmp_path / "x", "--cache", tmp_path / "cache", *extra, *body_set],
+                     check=False)
+        assert p.returncode == 2, p.stderr
+        assert words in p.stderr and "options." in p.stderr and "=true" in p.stderr, p.stderr
+        assert not (tmp_path / "cache").exists() and not (tmp_path / "x").exists()

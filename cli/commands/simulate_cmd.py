@@ -81,6 +81,13 @@ def format_summary(s: dict, outdir: str) -> str:
     if sp:
         lines.append(f"hinge spread: max {sp['max_deg']:.3f} deg at t = {sp['t']:.3f} s, final {sp['final_deg']:.4f} "
                      f"deg ({', '.join(sp['hinges'])})")
+    for body, pk in (s.get("stress_peaks") or {}).items():
+        seats = {k.rsplit(".", 1)[1]: v for k, v in s["peaks"].items()
+                 if k.startswith(f"von_mises.{body}.") and not k.endswith(".max")}
+        worst = max(seats, key=lambda k: abs(seats[k]["value"])) if seats else None
+        lines.append(f"peak von Mises {body}: {pk['value_pa'] / 1e6:.4g} MPa at t = {pk['t']:.3f} s"
+                     + (f"; at a marker: {worst} {seats[worst]['value'] / 1e6:.4g} MPa at t = "
+                        f"{seats[worst]['t']:.3f} s" if worst else ""))
     c = s["counters"]
     lines.append(f"{c['steps']} steps, {c['newton_iterations']} Newton iterations, {c['rejected_steps']} rejected, "
                  f"{c['factorizations']} factorizations; max |g| {s['drift']['max_constraint']:.3g}; "

@@ -256,6 +256,9 @@ def test_deployment_scene_jump_out(tmp_path):
     cables = {k: v for k, v in s["peaks"].items() if k.startswith("cable.")}
     assert len(cables) == 12 and all(v["value"] > 0 for v in cables.values())
     assert {"panel6.centre.ex", "panel6.centre.ery"} <= set(s["peaks"])
+    # the "stresses" output: a peak von Mises stress for every body, at a time of the run
+    assert set(s["stress_peaks"]) == {"yoke"} | {f"panel{k}" for k in range(1, 7)}
+    assert all(p["value_pa"] > 0 and 0 <= p["t"] <= 1.0 for p in s["stress_peaks"].values())
     # the cache: one yoke and one panel file (six panels share it); a rerun computes nothing, a variant that
     # changes only the yoke's mode set computes only the yoke's file
     cache = tmp_path / "cache"

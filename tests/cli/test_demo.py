@@ -22,5 +22,9 @@ def test_demo_runs_end_to_end(tmp_path):
     for f in ("results.h5", "outputs.csv", "plots/hinge_angles.png", "plots/cable_forces.png",
               "plots/marker_panel6_centre.png"):
         assert (out / f).stat().st_size > 0
+    # the deformed bodies for ParaView and the animation (frames every 5 s: the one at t = 0 in 2 s)
+    assert summary["fields"]["frames"] == 1
+    assert (out / "fields.xdmf").stat().st_size > 0 and (out / "fields.h5").stat().st_size > 0
+    assert len(list(out.glob("animation.*"))) == 1
     assert len(list((out / "cache").glob("*.h5"))) == 2          # one yoke, one panel file shared by six panels
     assert not [p for p in out.rglob(".nomo-tmp*")]

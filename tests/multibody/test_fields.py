@@ -226,3 +226,28 @@ def test_cells_are_checked_and_an_old_file_is_named():
     old = ModalData({k: v for k, v in data.datasets.items() if k != "/mesh/cells"}, data.attrs, "p.h5")
     with pytest.raises(InputError, match="p.h5: no /mesh/cells .* older nomo"):
         mesh_shape(old, "plate", 4)
+
+
+@pytest.mark.mpi
+def test_cells_and_shapes_are_the_same_on_two_ranks(runs, tmp_path):
+    """`nomo reduce` on 2 ranks numbers nodes and cells otherwise but draws the same body: the same cells (as sets
+    of corner coordinates, positively oriented) and, node by node, the same mode shapes. The square bar's bending
+    modes come in pairs of equal frequency, each pair defined up to a rotation within it: the first two pairs'
+    spans are compared (orthonormalised, projected; a wrong node order leaves O(1))."""
+    run_nomo(["reduce", runs["folder"] / "bar.toml", "-o", tmp_path / "bar2.h5", "--quiet"], ranks=2)
+    one, two = runs["data"], read_modal_data(str(tmp_path / "bar2.h5"))
+    s1, s2 = mesh_shape(one, "bar", one.n_modes), mesh_shape(two, "bar", two.n_modes)
+    dist, match = cKDTree(s1.nodes).query(s2.nodes)
+    assert dist.max() < 1e-12
+
+    def corner_sets(s):
+        return {tuple(sorted(map(tuple, np.round(s.nodes[c], 9)))) for c in s.cells}
+
+    assert corner_sets(s1) == corner_sets(s2)
+    n = s2.nodes[s2.cells]
+    assert (np.einsum("ij,ij->i", np.cross(n[:, 1] - n[:, 0], n[:, 3] - n[:, 0]), n[:, 4] - n[:, 0]) > 0).all()
+    for pair in (slice(0, 2), slice(2, 4)):
+        Qa = np.linalg.qr(s1.modes[match][..., pair].reshape(-1, 2))[0]
+        Qb = np.linalg.qr(s2.modes[..., pair].reshape(-1, 2))[0]
+        # the eigensolver's tolerance (residuals ~1e-10 relative) bounds the difference of the spans
+        assert np.abs(Qa @ (Qa.T @ Qb) - Qb).max() < 1e-6

@@ -229,6 +229,7 @@ def test_cells_are_checked_and_an_old_file_is_named():
 
 
 @pytest.mark.mpi
+@pytest.mark.slow
 def test_cells_and_shapes_are_the_same_on_two_ranks(runs, tmp_path):
     """`nomo reduce` on 2 ranks numbers nodes and cells otherwise but draws the same body: the same cells (as sets
     of corner coordinates, positively oriented) and, node by node, the same mode shapes. The square bar's bending

@@ -67,15 +67,19 @@ class SceneFields:
 
         t = np.asarray(result.t, dtype=float)
         self.times = t.copy() if dt is None else frame_times(float(t[0]), float(t[-1]), dt)
-        self.shapes, self.states = [], []
+        self.shapes, self.states, self.stress = [], [], []
+        files: dict = {}                              # each modal data file read once (six panels share one)
         for name, body in bodies.items():
-            data = read_modal_data(modal_paths[name]) if name in modal_paths else None
-            self.shapes.append(body_shape(body, data))
+            path = modal_paths.get(name)
+            if path is not None and path not in files:
+                files[path] = read_modal_data(path)
+            data = files.get(path)
+            shape = body_shape(body, data)
+            self.shapes.append(shape)
             self.states.append(body_states(result, name, self.times))
+            # von Mises per drawn cell where the file has stress modes (multibody/stress.py)
+            self.stress.append(None if data is None else _stress_of(data, shape, body.n_modes))
         self.faces = [s.boundary_faces() for s in self.shapes]     # the surfaces an animation draws
-        # von Mises per drawn cell where the file has stress modes (multibody/stress.py)
-        self.stress = [_stress_of(path_data, shape, body.n_modes) for shape, path_data, body in
-                       zip(self.shapes, [modal_paths.get(n) for n in bodies], bodies.values())]
 
     def frame(self, i: int) -> list[tuple]:
         """[(r + A X (k, 3), A Φ q (k, 3), von Mises per cell (c,) Pa or None)] of every body at times[i] (m)."""
@@ -111,22 +115,18 @@ class SceneFields:
         return max(1.0, nice_floor(VISIBLE_FRACTION * extent / peak))
 
 
-def _stress_of(path, shape, n_modes):
+def _stress_of(data, shape, n_modes):
     """(StressRecovery, the stress cell of each drawn cell) when the body's file has stress modes, else None.
 
     The drawn cells (/mesh/cells) and the stress cells (/stress_modes/cell_centres) are matched by their
     centres (the nearest stress cell to the mean of each drawn cell's corners).
     """
-    if path is None or not n_modes or shape.kind != "mesh":
+    if not n_modes or shape.kind != "mesh" or "/stress_modes/values" not in data:
         return None
     from scipy.spatial import cKDTree
 
     from multibody.stress import StressRecovery
-    from reduction.modal_data import read_modal_data
 
-    data = read_modal_data(path)
-    if "/stress_modes/values" not in data:
-        return None
     rec = StressRecovery.from_modal_data(data, shape.name, n_modes)
     centres = shape.nodes[shape.cells].mean(axis=1)
     return rec, cKDTree(rec.centres).query(centres)[1]

@@ -98,30 +98,33 @@ def _figure(plt):
     return fig, fig.add_subplot(projection="3d")
 
 
-def _limits(polygon_sets) -> tuple[np.ndarray, float]:
-    """(centre, half width) of the cube around every drawn point, 5 % margin."""
+def _limits(polygon_sets) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of the box around every drawn point, 5 % margin; an axis spans at least 20 % of the longest."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for polys in polygon_sets:
         pts = polys.reshape(-1, 3)
         lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-    return 0.5 * (lo + hi), 0.5 * max(float((hi - lo).max()), 1e-9) * 1.05
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * np.maximum(hi - lo, 0.2 * max(float((hi - lo).max()), 1e-9)) * 1.05
+    return centre - half, centre + half
 
 
 def _draw(ax, polys_by_body: dict, kinds: dict, limits, text: str) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    centre, half = limits
+    lo, hi = limits
     ax.cla()
     for name, polys in polys_by_body.items():
         ax.add_collection3d(Poly3DCollection(polys, facecolors=_shade(polys, COLOURS[kinds[name]]),
                                              edgecolors=(0, 0, 0, 0.15), linewidths=0.2))
     for a, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
-        set_lim(centre[a] - half, centre[a] + half)
-    ax.set_box_aspect((1, 1, 1))
+        set_lim(lo[a], hi[a])
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.1)    # equal scales on the three axes
+    ax.locator_params(nbins=4)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.view_init(elev=20, azim=-50)
+    ax.view_init(elev=25, azim=-35)
     ax.set_title(text, fontsize=9)
 
 

@@ -58,10 +58,12 @@ def _case_for(bf: BodyFile):
 
 def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") -> Reduction:
     """Run the reduction of ``bf`` on ``comm`` (collective); see the module docstring."""
+    from reference.dolfinx_compat import jit_time
     from reference.model import build_model
 
     say = progress or (lambda msg: None)
     timings: dict[str, float] = {}
+    jit0 = jit_time()
     t = time.perf_counter()
     say(f"{bf.source}: mesh and interfaces on {comm.size} rank(s)")
     model = build_model(_case_for(bf), comm, allow_free=True)
@@ -84,6 +86,10 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
     datasets, attrs = _assemble(bf, model, modes, inv, damping, dropped, comm, say, command_line, timings)
 
     ct, cr = frame_coupling(inv)
+    jit_s, jit_forms = (a - b for a, b in zip(jit_time(), jit0))
+    say("phases: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
+        + f"; of them form compilation (JIT) {jit_s:.1f} s for {jit_forms} forms (compiled on a first run, "
+        "loaded from the cache after)")
     summary = {
         "body_file": bf.source,
         "title": bf.title,
@@ -102,6 +108,9 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
         "frame_coupling": {"translational": ct, "rotational": cr},
         "interfaces": {n: {"carries": bf.carries[n]} for n in bf.carries},
         "datasets": {},
+        # seconds spent creating compiled forms (within timings_s' phases): FFCx and the C compiler on a
+        # first run, loading the cached modules after
+        "jit": {"seconds": float(jit_s), "forms": int(jit_forms)},
     }
     data = None
     if comm.rank == 0:

@@ -13,6 +13,7 @@ raises when a topology connectivity is read before it is created.
 from __future__ import annotations
 
 import logging
+import time
 
 import dolfinx
 import dolfinx.fem
@@ -130,13 +131,33 @@ def create_connectivity(mesh, d0: int, d1: int) -> None:
 
 
 # ---------------------------------------------------------------- forms and assembly
+# Seconds spent creating compiled forms and expressions (FFCx code generation and the C compiler on
+# the first run; loading the cached module after), and how many: a run reports its JIT time apart
+# from the solve (jit_time()).
+_JIT = {"seconds": 0.0, "forms": 0}
+
+
+def jit_time() -> tuple[float, int]:
+    """(seconds, number) of the compiled forms and expressions created so far in this process."""
+    return _JIT["seconds"], _JIT["forms"]
+
+
+def _timed(make):
+    t = time.perf_counter()
+    try:
+        return make()
+    finally:
+        _JIT["seconds"] += time.perf_counter() - t
+        _JIT["forms"] += 1
+
+
 def form(ufl_form, jit_options: dict | None = None):
     """The compiled DOLFINx form of a UFL form; ``jit_options`` passed under the version's keyword."""
     if jit_options is None:
-        return dolfinx.fem.form(ufl_form)
+        return _timed(lambda: dolfinx.fem.form(ufl_form))
     if _V09:
-        return dolfinx.fem.form(ufl_form, jit_options=jit_options)
-    return dolfinx.fem.form(ufl_form, jit_params=jit_options)
+        return _timed(lambda: dolfinx.fem.form(ufl_form, jit_options=jit_options))
+    return _timed(lambda: dolfinx.fem.form(ufl_form, jit_params=jit_options))
 
 
 def assemble_matrix(a, bcs=(), diagonal: float = 1.0) -> PETSc.Mat:
@@ -274,7 +295,7 @@ def quadrature_rule(mesh, degree: int) -> tuple[np.ndarray, np.ndarray]:
 
 def expression(ufl_expr, points: np.ndarray):
     """A compiled dolfinx.fem.Expression of ``ufl_expr`` at reference ``points`` (q, tdim)."""
-    return dolfinx.fem.Expression(ufl_expr, points)
+    return _timed(lambda: dolfinx.fem.Expression(ufl_expr, points))
 
 
 def eval_expression(expr, mesh, cells) -> np.ndarray:

@@ -14,6 +14,7 @@ import ufl
 
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
+from reference import quadrature
 from reference.body_mesh import BodyMesh
 from reference.materials import LIBRARY, Material, material
 
@@ -120,16 +121,16 @@ def sigma(u, lam, mu):
     return 2.0 * mu * epsilon(u) + lam * ufl.tr(epsilon(u)) * ufl.Identity(len(u))
 
 
-def stiffness_form(eb: ElasticBody):
-    """The compiled stiffness form ∫ σ(u) : ε(v) dx."""
+def stiffness_form(eb: ElasticBody, degree: int | None = None):
+    """The compiled stiffness form ∫ σ(u) : ε(v) dx (quadrature: reference.quadrature, or ``degree``)."""
     u, v = ufl.TrialFunction(eb.V), ufl.TestFunction(eb.V)
-    return dfx.form(ufl.inner(sigma(u, eb.lam, eb.mu), epsilon(v)) * ufl.dx)
+    return dfx.form(ufl.inner(sigma(u, eb.lam, eb.mu), epsilon(v)) * quadrature.dx(eb, "stiffness", degree))
 
 
-def mass_form(eb: ElasticBody):
-    """The compiled consistent-mass form ∫ ρ u·v dx."""
+def mass_form(eb: ElasticBody, degree: int | None = None):
+    """The compiled consistent-mass form ∫ ρ u·v dx (quadrature: reference.quadrature, or ``degree``)."""
     u, v = ufl.TrialFunction(eb.V), ufl.TestFunction(eb.V)
-    return dfx.form(eb.rho * ufl.inner(u, v) * ufl.dx)
+    return dfx.form(eb.rho * ufl.inner(u, v) * quadrature.dx(eb, "mass", degree))
 
 
 def assemble_stiffness(eb: ElasticBody, bcs=()):
@@ -147,8 +148,8 @@ def assemble_mass(eb: ElasticBody, bcs=()):
 
 
 def volume_and_mass(eb: ElasticBody) -> dict[str, tuple[float, float]]:
-    """{volume name: (volume m^3, mass kg)} integrated over the mesh (exact for straight-sided cells)."""
-    dx = ufl.Measure("dx", domain=eb.mesh, subdomain_data=eb.body.cell_tags)
+    """{volume name: (volume m^3, mass kg)} integrated over the mesh (exact for affine cells)."""
+    dx = quadrature.dx(eb, "rigid_inertia", subdomain_data=eb.body.cell_tags)
     comm = eb.mesh.comm
     out = {}
     for name, tag in eb.body.volumes.items():

@@ -18,11 +18,12 @@ reference configuration; tension stiffens, compression softens.
 The stress σ₀ = σ(u₀) = 2μ ε(u₀) + λ tr ε(u₀) I of a linear static
 displacement u₀ enters as a UFL expression of a Function (no projection):
 the form is evaluated at the quadrature points with the exact field
-gradient. Quadrature degree (:func:`quadrature_degree`): 3p on hexahedra
-and 3(p − 1) on simplices for displacement degree p, which integrates
-σ₀ ∂u ∂v exactly on affine cells (per reference direction σ₀, ∂u, ∂v of a
-Q_p field have degree ≤ p each; on simplices each has total degree p − 1);
-on curved cells it is the same rule, not exact.
+gradient. Quadrature degree (reference.quadrature, kind
+"geometric_stiffness"): 3p on hexahedra and 3(p − 1) on simplices for
+displacement degree p, which integrates σ₀ ∂u ∂v exactly on affine cells
+(per reference direction σ₀, ∂u, ∂v of a Q_p field have degree ≤ p each; on
+simplices each has total degree p − 1); on curved cells it is the same rule,
+not exact.
 
 Dirichlet DOFs: rows and columns are zeroed with diagonal 0, so that
 K + s·K_geo keeps K's unit diagonal there and the Dirichlet DOFs take no part
@@ -38,15 +39,8 @@ from petsc4py import PETSc
 
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
+from reference import quadrature
 from reference.elasticity import ElasticBody, sigma
-
-
-def quadrature_degree(eb: ElasticBody) -> int:
-    """Quadrature degree of the K_geo form: exact on affine cells (see the module docstring)."""
-    p = dfx.space_degree(eb.V)
-    if dfx.cell_name(eb.mesh) in ("hexahedron", "quadrilateral"):
-        return 3 * p
-    return max(3 * (p - 1), 1)
 
 
 def geometric_stiffness_form(eb: ElasticBody, sigma0, degree: int | None = None):
@@ -55,9 +49,7 @@ def geometric_stiffness_form(eb: ElasticBody, sigma0, degree: int | None = None)
     if shape != (3, 3):
         raise InputError(f"geometric stiffness: σ₀ must be a 3×3 UFL tensor expression, got shape {shape!r}")
     u, v = ufl.TrialFunction(eb.V), ufl.TestFunction(eb.V)
-    q = quadrature_degree(eb) if degree is None else int(degree)
-    dx = ufl.Measure("dx", domain=eb.mesh, metadata={"quadrature_degree": q})
-    return dfx.form(ufl.inner(ufl.grad(u) * sigma0, ufl.grad(v)) * dx)
+    return dfx.form(ufl.inner(ufl.grad(u) * sigma0, ufl.grad(v)) * quadrature.dx(eb, "geometric_stiffness", degree))
 
 
 class GeometricStiffness:

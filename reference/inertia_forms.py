@@ -17,8 +17,9 @@ S(q) and I(q) linear in the modal coordinates (x → x + Φq):
 * inertia, 1st order  j_ab(v) = ∫ρ (2 x·v δ_ab − x_a v_b − v_a x_b) dV
                       (= ∫ρ (skew(x)ᵀ skew(v) + skew(v)ᵀ skew(x))_ab dV, symmetric: 6 pairs)
 
-The integrals are exact for straight-sided cells at the quadrature degree
-UFL estimates (polynomial integrands). reduction/invariants.py applies the
+The integrals are exact for affine cells at the quadrature degrees of
+reference.quadrature ("rigid_inertia": ρ x xᵀ has degree 2; "body_load": ρ x v
+has degree p + 1). reduction/invariants.py applies the
 functionals (assembled as vectors) to mode sets.
 """
 from __future__ import annotations
@@ -28,54 +29,82 @@ import numpy as np
 import ufl
 
 from reference import dolfinx_compat as dfx
+from reference import quadrature
+from reference.components import skew
 from reference.elasticity import ElasticBody
 
 # The six independent (a, b) entries of a symmetric 3×3 tensor, in this order.
 SYMMETRIC_PAIRS = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
 
 
-def _scalar(eb: ElasticBody, integrand) -> float:
-    comm = eb.mesh.comm
-    return comm.allreduce(dolfinx.fem.assemble_scalar(dfx.form(integrand * ufl.dx(domain=eb.mesh))))
+def rigid_inertia(eb: ElasticBody, degree: int | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+    """(m in kg, S (3,) in kg·m, I (3, 3) in kg·m² about the origin), the same on every rank.
 
-
-def rigid_inertia(eb: ElasticBody) -> tuple[float, np.ndarray, np.ndarray]:
-    """(m in kg, S (3,) in kg·m, I (3, 3) in kg·m² about the origin), the same on every rank."""
+    One compiled form ∫ρ (c₀ + c·x + x·(C x)) dV with constant weights c₀, c, C gives all ten integrals.
+    """
     x = ufl.SpatialCoordinate(eb.mesh)
-    rho = eb.rho
-    m = _scalar(eb, rho)
-    S = np.array([_scalar(eb, rho * x[i]) for i in range(3)])
+    c0 = dolfinx.fem.Constant(eb.mesh, dfx.SCALAR(0.0))
+    c = dolfinx.fem.Constant(eb.mesh, np.zeros(3, dtype=dfx.SCALAR))
+    C = dolfinx.fem.Constant(eb.mesh, np.zeros((3, 3), dtype=dfx.SCALAR))
+    form = dfx.form(eb.rho * (c0 + ufl.dot(c, x) + ufl.dot(x, ufl.dot(C, x)))
+                    * quadrature.dx(eb, "rigid_inertia", degree))
+    comm = eb.mesh.comm
+
+    def integral(w0=0.0, w=np.zeros(3), W=np.zeros((3, 3))) -> float:
+        c0.value = w0
+        c.value[:] = w
+        C.value[:] = W
+        return comm.allreduce(dolfinx.fem.assemble_scalar(form))
+
+    m = integral(1.0)
+    S = np.array([integral(w=np.eye(3)[i]) for i in range(3)])
     inertia = np.empty((3, 3))
     for a, b in SYMMETRIC_PAIRS:
-        integrand = rho * ((ufl.dot(x, x) if a == b else 0.0) - x[a] * x[b])
-        inertia[a, b] = inertia[b, a] = _scalar(eb, integrand)
+        E = np.outer(np.eye(3)[a], np.eye(3)[b])
+        # ρ (x·x δ_ab − x_a x_b) = ρ x·(W x) with W = δ_ab I − sym(e_a e_bᵀ)
+        inertia[a, b] = inertia[b, a] = integral(W=(np.eye(3) if a == b else 0.0) - 0.5 * (E + E.T))
     return m, S, inertia
 
 
-def _vectors(eb: ElasticBody, integrands) -> list:
-    return [dfx.assemble_vector(dfx.form(f * ufl.dx)) for f in integrands]
+class BodyLoad:
+    """The compiled linear form ∫ρ (a₀ + A x)·v dV; :meth:`assemble` gives its Vec for any a₀ (3,), A (3, 3).
+
+    One form serves every functional below and the inertia loads of reference/unit_geometric_stiffness.py.
+    """
+
+    def __init__(self, eb: ElasticBody, degree: int | None = None):
+        x = ufl.SpatialCoordinate(eb.mesh)
+        v = ufl.TestFunction(eb.V)
+        self.a0 = dolfinx.fem.Constant(eb.mesh, np.zeros(3, dtype=dfx.SCALAR))
+        self.A = dolfinx.fem.Constant(eb.mesh, np.zeros((3, 3), dtype=dfx.SCALAR))
+        self.form = dfx.form(eb.rho * ufl.inner(self.a0 + ufl.dot(self.A, x), v) * quadrature.dx(eb, "body_load", degree))
+
+    def assemble(self, a0=(0.0, 0.0, 0.0), A=((0.0,) * 3,) * 3):
+        """The Vec of ∫ρ (a₀ + A x)·v dV (a₀ in m/s², A in 1/s² give N)."""
+        self.a0.value[:] = np.asarray(a0, dtype=float)
+        self.A.value[:] = np.asarray(A, dtype=float)
+        return dfx.assemble_vector(self.form)
 
 
-def translation_functionals(eb: ElasticBody) -> list:
+def translation_functionals(eb: ElasticBody, degree: int | None = None) -> list:
     """3 PETSc Vecs t_i with t_i·v = ∫ρ v_i dV (kg per m of v)."""
-    v = ufl.TestFunction(eb.V)
-    return _vectors(eb, [eb.rho * v[i] for i in range(3)])
+    load = BodyLoad(eb, degree)
+    return [load.assemble(a0=np.eye(3)[i]) for i in range(3)]
 
 
-def rotation_functionals(eb: ElasticBody) -> list:
+def rotation_functionals(eb: ElasticBody, degree: int | None = None) -> list:
     """3 PETSc Vecs r_i with r_i·v = ∫ρ (skew(x)ᵀ v)_i dV = −∫ρ (x × v)_i dV (kg·m per m of v)."""
-    v = ufl.TestFunction(eb.V)
-    x = ufl.SpatialCoordinate(eb.mesh)
-    xv = ufl.cross(x, v)
-    return _vectors(eb, [-eb.rho * xv[i] for i in range(3)])
+    # −(x × v)·e_i = −(e_i × x)·v = (A x)·v with A = −skew(e_i)
+    load = BodyLoad(eb, degree)
+    return [load.assemble(A=-skew(np.eye(3)[i])) for i in range(3)]
 
 
-def inertia_first_order_functionals(eb: ElasticBody) -> list:
+def inertia_first_order_functionals(eb: ElasticBody, degree: int | None = None) -> list:
     """6 PETSc Vecs j_ab (order :data:`SYMMETRIC_PAIRS`) with j_ab·v = ∫ρ (2 x·v δ_ab − x_a v_b − v_a x_b) dV."""
-    v = ufl.TestFunction(eb.V)
-    x = ufl.SpatialCoordinate(eb.mesh)
+    # 2 x·v δ_ab − x_a v_b − v_a x_b = (A x)·v with A = 2 δ_ab I − e_b e_aᵀ − e_a e_bᵀ
+    load = BodyLoad(eb, degree)
     out = []
     for a, b in SYMMETRIC_PAIRS:
-        f = (2.0 * ufl.dot(x, v) if a == b else 0.0) - x[a] * v[b] - v[a] * x[b]
-        out.append(eb.rho * f)
-    return _vectors(eb, out)
+        E = np.outer(np.eye(3)[b], np.eye(3)[a])
+        out.append(load.assemble(A=(2.0 * np.eye(3) if a == b else 0.0) - E - E.T))
+    return out

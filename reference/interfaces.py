@@ -29,6 +29,7 @@ from petsc4py import PETSc
 
 from core.errors import InputError
 from reference import dolfinx_compat as dfx
+from reference import quadrature
 from reference.components import skew
 from reference.elasticity import ElasticBody
 
@@ -73,43 +74,70 @@ class Interface:
         return np.column_stack([self.columns[i].getArray(readonly=True) for i in components])
 
 
-def _scalar(comm, form) -> float:
-    return comm.allreduce(dolfinx.fem.assemble_scalar(dfx.form(form)))
+# The facets of one patch are marked with this value in a patch-only facet tag: the compiled forms then
+# do not depend on the surface's tag, so one compilation serves every interface of every body of a run.
+_PATCH = 1
+
+
+class PatchForms:
+    """The compiled interface forms of one body: ∫ (w₀ + w·r + r·(W r)) dA and the load forms a·v, (a × r)·v.
+
+    r = x − c with the patch centroid c a Constant; the patch is chosen by the facet tag the forms are
+    assembled with (:meth:`for_patch`). Quadrature: reference.quadrature's "interface" rule for all three.
+    """
+
+    def __init__(self, eb: ElasticBody, facets):
+        mesh = eb.mesh
+        fdim = mesh.topology.dim - 1
+        facets = np.asarray(facets, dtype=np.int32)
+        tags = dolfinx.mesh.meshtags(mesh, fdim, facets, np.full(facets.size, _PATCH, dtype=np.int32))
+        ds = quadrature.ds(eb, "interface", subdomain_data=tags)(_PATCH)
+        x = ufl.SpatialCoordinate(mesh)
+        const = lambda shape: dolfinx.fem.Constant(mesh, np.zeros(shape, dtype=dfx.SCALAR))  # noqa: E731
+        self.c, self.w0, self.w, self.W, self.a = const(3), const(()), const(3), const((3, 3)), const(3)
+        r = x - self.c
+        v = ufl.TestFunction(eb.V)
+        self.moments = dfx.form((self.w0 + ufl.dot(self.w, r) + ufl.dot(r, ufl.dot(self.W, r))) * ds)
+        self.force = dfx.form(ufl.inner(self.a, v) * ds)
+        self.moment = dfx.form(ufl.inner(ufl.cross(self.a, r), v) * ds)
+        self.comm = mesh.comm
+
+    def integral(self, w0=0.0, w=np.zeros(3), W=np.zeros((3, 3))) -> float:
+        """∫ (w₀ + w·r + r·(W r)) dA over the patch (all ranks)."""
+        self.w0.value = w0
+        self.w.value[:] = w
+        self.W.value[:] = W
+        return self.comm.allreduce(dolfinx.fem.assemble_scalar(self.moments))
+
+    def load(self, form, a) -> PETSc.Vec:
+        """The assembled load Vec of ``form`` (self.force or self.moment) for the constant vector ``a``."""
+        self.a.value[:] = a
+        return dfx.assemble_vector(form)
 
 
 def interface(eb: ElasticBody, name: str, surface: str | None = None, point=None) -> Interface:
     """Build the interface ``name`` on the physical surface ``surface`` (default: same name)."""
     body = eb.body
     surface = surface or name
-    tag = body.surface_tag(surface)  # raises with the list of surfaces
-    mesh, comm = eb.mesh, eb.mesh.comm
-    ds = ufl.Measure("ds", domain=mesh, subdomain_data=body.facet_tags)(tag)
-    x = ufl.SpatialCoordinate(mesh)
-    area = _scalar(comm, 1.0 * ds)
+    body.surface_tag(surface)  # raises with the list of surfaces
+    forms = PatchForms(eb, body.facets(surface))
+    area = forms.integral(1.0)
     if not area > 0.0:
         raise InputError(f"interface '{name}': surface '{surface}' has zero area (is it on the boundary?)")
-    c = np.array([_scalar(comm, x[i] * ds) for i in range(3)]) / area
-    cc = dolfinx.fem.Constant(mesh, np.asarray(c, dtype=dfx.SCALAR))
-    r = x - cc
+    c = np.array([forms.integral(w=np.eye(3)[i]) for i in range(3)]) / area   # r = x while c = 0
+    forms.c.value[:] = c
     J = np.empty((3, 3))
     for i in range(3):
         for j in range(i, 3):
-            J[i, j] = J[j, i] = _scalar(comm, ((ufl.dot(r, r) if i == j else 0.0) - r[i] * r[j]) * ds)
+            E = np.outer(np.eye(3)[i], np.eye(3)[j])
+            # (r·r δ_ij − r_i r_j) = r·(W r) with W = δ_ij I − sym(e_i e_jᵀ)
+            J[i, j] = J[j, i] = forms.integral(W=(np.eye(3) if i == j else 0.0) - 0.5 * (E + E.T))
     if np.linalg.cond(J) > 1e12:
         raise InputError(f"interface '{name}': surface '{surface}' is degenerate (a line?): its polar moment "
                          f"J is singular (eigenvalues {np.linalg.eigvalsh(J)})")
     Jinv = np.linalg.inv(J)
-    v = ufl.TestFunction(eb.V)
-    a = dolfinx.fem.Constant(mesh, np.zeros(3, dtype=dfx.SCALAR))
-    force_form = dfx.form(ufl.inner(a, v) * ds)
-    moment_form = dfx.form(ufl.inner(ufl.cross(a, r), v) * ds)
-    at_c = []
-    for i in range(3):
-        a.value[:] = np.eye(3)[i] / area
-        at_c.append(dfx.assemble_vector(force_form))
-    for i in range(3):
-        a.value[:] = Jinv @ np.eye(3)[i]
-        at_c.append(dfx.assemble_vector(moment_form))
+    at_c = [forms.load(forms.force, np.eye(3)[i] / area) for i in range(3)]
+    at_c += [forms.load(forms.moment, Jinv @ np.eye(3)[i]) for i in range(3)]
     p = c if point is None else np.asarray(point, dtype=float)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise InputError(f"interface '{name}': reference point {point!r} must be three finite coordinates in m")

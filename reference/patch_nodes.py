@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import dolfinx
 import numpy as np
-import ufl
 
-from reference import dolfinx_compat as dfx
 from reference.elasticity import ElasticBody
+from reference.interfaces import PatchForms
 
 
 def patch_nodes(eb: ElasticBody, surface: str) -> tuple[np.ndarray, np.ndarray]:
@@ -24,15 +23,15 @@ def patch_nodes(eb: ElasticBody, surface: str) -> tuple[np.ndarray, np.ndarray]:
     global (PETSc) numbering of the running partition. Weights are 1/m² · m² = 1.
     """
     body = eb.body
-    tag = body.surface_tag(surface)  # raises with the list of surfaces
+    body.surface_tag(surface)  # raises with the list of surfaces
     fdim = body.mesh.topology.dim - 1
-    nodes = dolfinx.fem.locate_dofs_topological(eb.V, fdim, body.facets(surface))
+    facets = body.facets(surface)
+    nodes = dolfinx.fem.locate_dofs_topological(eb.V, fdim, facets)
     im = eb.V.dofmap.index_map
     owned = np.sort(np.asarray(nodes[nodes < im.size_local], dtype=np.int64))
-    ds = ufl.Measure("ds", domain=body.mesh, subdomain_data=body.facet_tags)(tag)
-    area = body.comm.allreduce(dolfinx.fem.assemble_scalar(dfx.form(1.0 * ds)))
-    v = ufl.TestFunction(eb.V)
-    vec = dfx.assemble_vector(dfx.form(v[0] * ds))
+    forms = PatchForms(eb, facets)          # the interface's own forms and rule (compiled once per run)
+    area = forms.integral(1.0)
+    vec = forms.load(forms.force, (1.0, 0.0, 0.0))
     weights = vec.getArray(readonly=True)[0::3][owned] / area
     vec.destroy()
     return owned + int(im.local_range[0]), np.array(weights)

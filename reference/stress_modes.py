@@ -2,8 +2,9 @@
 
 A reduced model recovers stresses as σ(x, t) = Σ_j q_j σ(φ_j)(x), so the modal
 data file stores σ(φ_j) once per mode. nomo stores the cell mean
-σ̄_c = (1/|c|) ∫_c σ(φ) dV (the L2 projection onto piecewise constants, exact
-for the integrand's polynomial degree), at the cell centre given by the DG0
+σ̄_c = (1/|c|) ∫_c σ(φ) dV (the L2 projection onto piecewise constants; the rule
+of reference.quadrature's "stress" kind is exact for it on affine cells, and the
+cell volumes |c| are integrals of the same rule), at the cell centre given by the DG0
 DOF coordinates (the mean of the cell's vertices).
 """
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 import ufl
 
 from reference import dolfinx_compat as dfx
+from reference import quadrature
 from reference.elasticity import ElasticBody, sigma
 
 # Voigt order of the six stored components (Exudyn's postProcessingModes use the same).
@@ -22,14 +24,15 @@ _VOIGT_INDEX = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
 class CellStress:
     """Assembles cell-mean stresses of displacement Vecs; the forms are compiled once."""
 
-    def __init__(self, eb: ElasticBody):
+    def __init__(self, eb: ElasticBody, degree: int | None = None):
         mesh = eb.mesh
         self.eb = eb
         self.T = dfx.tensor_space(mesh, "DG", 0)
         Q = dfx.scalar_space(mesh, "DG", 0)
         self.u = eb.function("shape")
-        self.form = dfx.form(ufl.inner(sigma(self.u, eb.lam, eb.mu), ufl.TestFunction(self.T)) * ufl.dx)
-        vol = dfx.assemble_vector(dfx.form(ufl.TestFunction(Q) * ufl.dx))
+        dx = quadrature.dx(eb, "stress", degree)
+        self.form = dfx.form(ufl.inner(sigma(self.u, eb.lam, eb.mu), ufl.TestFunction(self.T)) * dx)
+        vol = dfx.assemble_vector(dfx.form(ufl.TestFunction(Q) * dx))
         im = Q.dofmap.index_map
         self.n_owned = im.size_local
         self.first_cell = int(im.local_range[0])

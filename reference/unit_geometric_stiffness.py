@@ -54,9 +54,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
-import dolfinx
 import numpy as np
-import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -67,6 +65,7 @@ from reference import dolfinx_compat as dfx
 from reference.algebra.constrained import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.components import LOAD_COMPONENTS, skew
 from reference.geometric_stiffness import GeometricStiffness
+from reference.inertia_forms import BodyLoad
 from reference.model import ReferenceModel
 
 SCHEMA = "nomo-unit-kgeo/1"
@@ -150,14 +149,9 @@ class UnitLoadSolver:
                              "relief (free = True, the default for a free body)")
         self.model, self.free = model, free
         eb = model.eb
-        x = ufl.SpatialCoordinate(eb.mesh)
-        self._a0 = dolfinx.fem.Constant(eb.mesh, np.zeros(3, dtype=dfx.SCALAR))
-        self._A = dolfinx.fem.Constant(eb.mesh, np.zeros((3, 3), dtype=dfx.SCALAR))
-        v = ufl.TestFunction(eb.V)
-        # ρ (a0 + A x)·v has degree p + 1 on affine cells (x linear, v of degree p): exact, and the same
+        # −ρ (a0 + A x)·v has degree p + 1 on affine cells (x linear, v of degree p): exact, and the same
         # numbers as M applied to the rigid field a0 + A x (that is what makes a rigid acceleration relieve to 0).
-        dx = ufl.Measure("dx", domain=eb.mesh, metadata={"quadrature_degree": dfx.space_degree(eb.V) + 1})
-        self._inertia_form = dfx.form(-eb.rho * ufl.inner(self._a0 + ufl.dot(self._A, x), v) * dx)
+        self._body_load = BodyLoad(eb)
         if free:
             self.R = _rigid_modes(eb)
             self.MR = []
@@ -184,9 +178,7 @@ class UnitLoadSolver:
             load6[case.component] = scale
             f = self.model.interfaces[case.interface].load_vector(load6)
         else:
-            self._a0.value[:] = scale * np.asarray(case.a0)
-            self._A.value[:] = scale * np.asarray(case.A)
-            f = dfx.assemble_vector(self._inertia_form)
+            f = self._body_load.assemble(-scale * np.asarray(case.a0), -scale * np.asarray(case.A))
         self.model.zero_dirichlet(f)
         return f
 

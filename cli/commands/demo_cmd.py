@@ -8,6 +8,7 @@ and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json.
 from __future__ import annotations
 
 import os
+import sys
 
 from mpi4py import MPI
 
@@ -44,6 +45,10 @@ def run(args) -> int:
                     overrides={} if args.t_end is None else {"t_end": args.t_end},
                     body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")
     con.out(format_summary(run.summary, out))
+    dfx = sys.modules.get("reference.dolfinx_compat")    # loaded only where a reduction ran
+    jit_s, jit_n = dfx.jit_time() if dfx is not None else (0.0, 0)
+    con.out(f"phases: modal data {run.reduction_s:.1f} s ({len(run.plan.to_compute)} reduction(s); form "
+            f"compilation, JIT, {jit_s:.1f} s for {jit_n} forms), simulation {run.summary['wall_s']:.1f} s")
     con.out(f"plots: {os.path.join(out, 'plots')}; summary: {os.path.join(out, 'summary.json')}; "
             f"wall time {con.elapsed():.1f} s")
     return 0

@@ -100,5 +100,6 @@ def run(args) -> int:
     con.out(f"mass {s['mass_kg']:.6g} kg; frame coupling (cosines) translational {fc['translational']:.1e}, "
             f"rotational {fc['rotational']:.1e}")
     con.out(f"modal data: {out}" + (f"; Exudyn: {args.exudyn}" if args.exudyn else ""))
-    con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s")
+    con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s"
+            + f" (of it form compilation, JIT: {s['jit']['seconds']:.2f} s for {s['jit']['forms']} forms)")
     return 0

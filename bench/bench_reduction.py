@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/bench_reduction.py [--size 0.047] [--quick] [--modes 20] [--tol 1e-10]
                                               [--ranks 1 2] [--skip-scipy] [--skip-reduce] [--json OUT.json]
+    .venv/bin/python bench/bench_reduction.py --large [--size 0.0165] [--ranks 1 2] [--modes 20]
 
 1. Eigen solve, 20 elastic modes of the free panel, same matrices and tolerance:
    ours (reduction.eigenmodes: SLEPc Krylov–Schur, shift-and-invert with a MUMPS
@@ -17,6 +18,12 @@
 3. The whole ``nomo reduce examples/bodies/panel.toml --set mesh.size=...`` on 1 and 2
    ranks (the launch flags of tests/conftest.py), each phase of its JSON ``timings_s``
    side by side, so the phase that does not scale shows (target: 2 ranks >= 1.5x).
+
+``--large`` runs only this: the panel refined to 1,019,175 DOFs (``nomo mesh panel --size 0.0165``),
+``nomo reduce`` with ``--modes`` eigenmodes plus the body file's frm of its interfaces, on each of
+``--ranks``, printing each phase, the wall time and the peak resident memory of all ranks together
+(sampled every 0.2 s from /proc). Targets: under 5 minutes on 2 ranks, within 24 GB. ``--size`` with
+``--large`` tries the script on a smaller panel first.
 
 Parts 1 and 2 run in this process on one rank, with one BLAS thread (set below unless
 given), as MUMPS and SuperLU both use BLAS. Run it alone on the machine: with another
@@ -46,6 +53,10 @@ BODY = "examples/bodies/panel.toml"
 # Q2 hexahedra, 2 layers (meshes/panel.py): 0.047 m -> 156,015 DOFs (0.048 m: 149,115); 0.3 m -> 17,235.
 DEFAULT_SIZE = 0.047
 QUICK_SIZE = 0.3
+# nomo mesh panel --size 0.0165: 1,019,175 DOFs (Q2 hexahedra, 2 layers)
+LARGE_SIZE = 0.0165
+LARGE_TARGET_S = 300.0       # 2 ranks
+LARGE_TARGET_GB = 24.0
 RIGID = 6
 # Agreement of the frequencies. Ritz values: eigsh works on the pencil with the six rigid modes
 # in it, so ν = 1/(λ − σ) spans ~1e5 and the solves with K − σM (condition ~1e12) leave its
@@ -184,18 +195,92 @@ def bench_frm(bf, model, first_hz: float) -> dict:
             "negative_pivots": prov["negative_pivots"], "block_method": prov["block_method"]}
 
 
-def run_reduce(size: float, ranks: int, out_dir: str) -> dict:
+def _tree_rss_bytes(root: int) -> int:
+    """Resident memory (bytes) of process ``root`` and all its descendants, from /proc (Linux)."""
+    parent, rss = {}, {}
+    page = os.sysconf("SC_PAGE_SIZE")
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(entry)] = int(fields[1])        # ppid (field 4 of stat)
+        rss[int(entry)] = int(fields[21]) * page   # rss in pages (field 24)
+    total, stack, seen = 0, [root], set()
+    children: dict[int, list] = {}
+    for pid, pp in parent.items():
+        children.setdefault(pp, []).append(pid)
+    while stack:
+        pid = stack.pop()
+        if pid in seen:
+            continue
+        seen.add(pid)
+        total += rss.get(pid, 0)
+        stack.extend(children.get(pid, ()))
+    return total
+
+
+def run_reduce(size: float, ranks: int, out_dir: str, sets=()) -> dict:
+    """`nomo reduce` of the panel in a subprocess on ``ranks`` ranks: its JSON summary, the process wall time
+    and the peak resident memory of all its processes together (sampled every 0.2 s)."""
+    import threading
+
     cmd = [sys.executable, "-m", "cli", "reduce", BODY, "-o", os.path.join(out_dir, f"panel-{ranks}.h5"),
            "--set", f"mesh.size={size}", "--json", "--quiet"]
+    for kv in sets:
+        cmd += ["--set", kv]
     if ranks > 1:
         cmd = mpirun_prefix(ranks) + cmd
     t = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, env=_env(), capture_output=True, text=True)
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    peak = [0]
+
+    def sample():
+        while proc.poll() is None:
+            peak[0] = max(peak[0], _tree_rss_bytes(proc.pid))
+            time.sleep(0.2)
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    stdout, stderr = proc.communicate()
+    sampler.join()
+    process_s = time.perf_counter() - t
     if proc.returncode != 0:
-        return {"error": (proc.stderr.strip().splitlines() or ["?"])[-1], "process_s": time.perf_counter() - t}
-    s = json.loads(proc.stdout)
+        return {"error": (stderr.strip().splitlines() or ["?"])[-1], "process_s": process_s,
+                "peak_rss_gb": peak[0] / 1e9}
+    s = json.loads(stdout)
     return {"timings_s": s["timings_s"], "wall_s": s["wall_s"], "n_dofs": s["n_dofs"], "n_modes": s["n_modes"],
-            "process_s": time.perf_counter() - t}
+            "process_s": process_s, "peak_rss_gb": peak[0] / 1e9, "jit": s.get("jit")}
+
+
+def bench_large(size: float, ranks, modes: int) -> dict:
+    """`nomo reduce` of the refined panel with ``modes`` eigenmodes and the frm on each rank count."""
+    print(f"\nlarge reduction: nomo reduce {BODY} --set mesh.size={size} --set modes.eigen={modes} "
+          f"(and the body file's frm) on {', '.join(map(str, ranks))} rank(s); {quiet_line()[1]}")
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in ranks:
+            runs[r] = run_reduce(size, r, tmp, sets=[f"modes.eigen={modes}"])
+            run = runs[r]
+            if "error" in run:
+                print(f"   {r} rank(s): error after {run['process_s']:.1f} s: {run['error']}", flush=True)
+                continue
+            phases = ", ".join(f"{k} {v:.1f}" for k, v in run["timings_s"].items())
+            jit = run.get("jit") or {}
+            print(f"   {r} rank(s): {run['n_dofs']} DOFs, {run['n_modes']} modes; wall {run['wall_s']:.1f} s "
+                  f"(process {run['process_s']:.1f} s), peak memory {run['peak_rss_gb']:.2f} GB (all ranks); "
+                  f"phases s: {phases}; JIT {jit.get('seconds', float('nan')):.1f} s; {load()}", flush=True)
+    for r, run in runs.items():
+        if "error" in run:
+            continue
+        ok_t = "" if r != 2 else (f" (target < {LARGE_TARGET_S:.0f} s on 2 ranks: "
+                                  f"{'ok' if run['wall_s'] < LARGE_TARGET_S else 'MISSED'})")
+        ok_m = f"{'ok' if run['peak_rss_gb'] < LARGE_TARGET_GB else 'MISSED'}"
+        print(f"   {r} rank(s): wall {run['wall_s']:.1f} s{ok_t}; peak {run['peak_rss_gb']:.2f} GB "
+              f"(target < {LARGE_TARGET_GB:.0f} GB: {ok_m})")
+    return {str(r): v for r, v in runs.items()}
 
 
 def _ratio(a, b) -> str:
@@ -212,11 +297,14 @@ def main(argv=None) -> int:
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--skip-scipy", action="store_true")
     p.add_argument("--skip-reduce", action="store_true")
+    p.add_argument("--large", action="store_true",
+                   help=f"only `nomo reduce` of the panel at {LARGE_SIZE} m (1,019,175 DOFs) on --ranks, with peak memory")
     p.add_argument("--json", metavar="OUT.json", help="also write every number to this file")
     p.add_argument("--touch-gb", type=float, default=None,
                    help="memory written once before timing (default: 6 GB, 1 GB with --quick; 0: none)")
     args = p.parse_args(argv)
-    size = args.size if args.size is not None else (QUICK_SIZE if args.quick else DEFAULT_SIZE)
+    size = args.size if args.size is not None else (
+        LARGE_SIZE if args.large else QUICK_SIZE if args.quick else DEFAULT_SIZE)
     if not (size > 0 and args.modes >= 1 and args.tol > 0):
         p.error("--size, --modes and --tol must be positive")
     from cli.system_info import format_info, system_info
@@ -231,6 +319,12 @@ def main(argv=None) -> int:
     print(f"cores {os.cpu_count()}; BLAS threads in this process: OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS')}; {line}")
 
+    if args.large:
+        result["large"] = bench_large(size, args.ranks, args.modes)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(result, fh, indent=1, default=str)
+        return 0
     gb = args.touch_gb if args.touch_gb is not None else (1.0 if args.quick else 6.0)
     if gb > 0:
         result["touch_s"] = touch_memory(gb)

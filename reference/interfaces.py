@@ -86,12 +86,12 @@ class PatchForms:
     assembled with (:meth:`for_patch`). Quadrature: reference.quadrature's "interface" rule for all three.
     """
 
-    def __init__(self, eb: ElasticBody, facets):
+    def __init__(self, eb: ElasticBody, facets, degree: int | None = None):
         mesh = eb.mesh
         fdim = mesh.topology.dim - 1
         facets = np.asarray(facets, dtype=np.int32)
         tags = dolfinx.mesh.meshtags(mesh, fdim, facets, np.full(facets.size, _PATCH, dtype=np.int32))
-        ds = quadrature.ds(eb, "interface", subdomain_data=tags)(_PATCH)
+        ds = quadrature.ds(eb, "interface", degree, subdomain_data=tags)(_PATCH)
         x = ufl.SpatialCoordinate(mesh)
         const = lambda shape: dolfinx.fem.Constant(mesh, np.zeros(shape, dtype=dfx.SCALAR))  # noqa: E731
         self.c, self.w0, self.w, self.W, self.a = const(3), const(()), const(3), const((3, 3)), const(3)
@@ -115,12 +115,16 @@ class PatchForms:
         return dfx.assemble_vector(form)
 
 
-def interface(eb: ElasticBody, name: str, surface: str | None = None, point=None) -> Interface:
-    """Build the interface ``name`` on the physical surface ``surface`` (default: same name)."""
+def interface(eb: ElasticBody, name: str, surface: str | None = None, point=None,
+              degree: int | None = None) -> Interface:
+    """Build the interface ``name`` on the physical surface ``surface`` (default: same name).
+
+    degree: the quadrature degree of its forms (default: reference.quadrature's "interface" rule).
+    """
     body = eb.body
     surface = surface or name
     body.surface_tag(surface)  # raises with the list of surfaces
-    forms = PatchForms(eb, body.facets(surface))
+    forms = PatchForms(eb, body.facets(surface), degree)
     area = forms.integral(1.0)
     if not area > 0.0:
         raise InputError(f"interface '{name}': surface '{surface}' has zero area (is it on the boundary?)")

@@ -41,10 +41,17 @@ is M times the rigid field, so inertia relief takes it out exactly
 so that Bᵀ of a rigid motion is the motion exactly (reference/interfaces.py:
 J, the area and the load columns are integrals of the same rule).
 
-On curved cells (geometry degree 2) the same rules are used: the integrands
-are no longer polynomials (the inverse Jacobian is rational), and the rule
-that is exact for the affine part is the usual choice — the error it leaves
-is of the order of the cell's curvature times the discretisation error.
+On curved cells (geometry degree g = 2) the integrands are no longer
+polynomials (the inverse Jacobian is rational) and no rule is exact. On
+tetrahedra every rule is then raised by 2(g − 1): the Jacobian has degree
+g − 1 there (0 on an affine cell), and K of P2 tetrahedra comes to degree 4,
+the rule of the St. Venant–Kirchhoff forms (2p, below), so that the linear
+stiffness and the SVK tangent at u = 0 are the same matrix on curved cells
+as on affine ones — models A, B and C then differ by their mechanics, not by
+their quadrature (with K at degree 2 the anti-roll bar's small-load
+nonlinear response was 0.5 % off the linear one,
+tests/reference/test_antiroll_bar_table2.py). On hexahedra the rules stay:
+K and M at 2p already are the SVK rule.
 ``tests/reference/test_quadrature_degrees.py`` checks, per kind, that the
 rule integrates the form exactly on affine cells (against a rule 4 degrees
 higher) and, where the rule is the integrand's degree, that the next rule
@@ -93,16 +100,22 @@ def integrand_degree(kind: str, cell: str, p: int) -> int:
     return max(int((hexa if cell in _HEX else simplex)(int(p))), 0)
 
 
-def degree_for(kind: str, cell: str, p: int) -> int:
-    """The quadrature degree of form ``kind`` on ``cell`` ('tetrahedron', 'hexahedron') for displacement degree p."""
+def degree_for(kind: str, cell: str, p: int, geometry_degree: int = 1) -> int:
+    """The quadrature degree of form ``kind`` on ``cell`` ('tetrahedron', 'hexahedron') for displacement degree p.
+
+    geometry_degree: of the cells' coordinate map (2: curved cells; see the module docstring).
+    """
     _check(kind)
     own = integrand_degree(kind, cell, p)
-    return max(own, integrand_degree(RULE_OF[kind], cell, p)) if kind in RULE_OF else own
+    rule = max(own, integrand_degree(RULE_OF[kind], cell, p)) if kind in RULE_OF else own
+    if cell not in _HEX:
+        rule += 2 * (int(geometry_degree) - 1)
+    return rule
 
 
 def quadrature_degree(eb, kind: str) -> int:
-    """The degree of form ``kind`` for the body ``eb`` (a reference.elasticity.ElasticBody): its cell and p."""
-    return degree_for(kind, dfx.cell_name(eb.mesh), dfx.space_degree(eb.V))
+    """The degree of form ``kind`` for the body ``eb`` (a reference.elasticity.ElasticBody): its cells and p."""
+    return degree_for(kind, dfx.cell_name(eb.mesh), dfx.space_degree(eb.V), dfx.geometry_degree(eb.mesh))
 
 
 def dx(eb, kind: str, degree: int | None = None, **kwargs):

@@ -139,3 +139,6 @@ def test_degree_table():
                                  "rigid_inertia": 2, "interface": 2}}
     for (cell, p), degrees in want.items():
         assert {k: quadrature.degree_for(k, cell, p) for k in degrees} == degrees
+    # curved (geometry degree 2) tetrahedra: raised by 2, K of P2 at the SVK rule 2p; hexahedra unchanged
+    assert quadrature.degree_for("stiffness", "tetrahedron", 2, 2) == 4
+    assert quadrature.degree_for("stiffness", "hexahedron", 2, 2) == 4

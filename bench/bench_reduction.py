@@ -156,6 +156,16 @@ def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
     out = {"ours_s": time.perf_counter() - t, "ours_hz": em.frequencies_hz.tolist(),
            "ours_iterations": em.provenance["eigen"]["iterations"]}
     rq = np.sqrt(np.diag(em.project(K)) / np.diag(em.project(M))) / (2 * math.pi)
+    for A in em.vectors:
+        A.destroy()
+    # the same with the block method (reduction.eigen METHODS): block solves of several right-hand sides
+    t = time.perf_counter()
+    eb = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol}, method="block")
+    out["block_s"] = time.perf_counter() - t
+    out["block_steps"] = eb.provenance["eigen"]["iterations"]
+    out["block_diff"] = float(np.max(np.abs(eb.frequencies_hz / np.array(out["ours_hz"]) - 1.0)))
+    for A in eb.vectors:
+        A.destroy()
     if skip_scipy:
         return out
     Kc, Mc = to_csr(K), to_csr(M)
@@ -340,6 +350,9 @@ def main(argv=None) -> int:
     eig = bench_eigen(model, args.modes, args.tol, args.skip_scipy)
     result["eigen"] = eig
     rows = [("ours (SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated)", eig["ours_s"], None, None)]
+    print(f"   block Lanczos (reduction.eigen method 'block', {eig['block_steps']} block steps): "
+          f"{eig['block_s']:.2f} s = {_ratio(eig['block_s'], eig['ours_s'])} of SLEPc's; "
+          f"max |f/f_ours - 1| {eig['block_diff']:.1e}")
     if not args.skip_scipy:
         rows += [("eigsh(sigma) default (SuperLU COLAMD)", eig["eigsh_default_s"], 4.0, "eigsh_default"),
                  (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 2.0,

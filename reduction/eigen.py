@@ -1,7 +1,9 @@
-"""Eigenmodes of K φ = ω² M φ with SLEPc.
+"""Eigenmodes of K φ = ω² M φ: SLEPc, or block shift-and-invert Lanczos.
 
-Krylov–Schur with shift-and-invert and a direct Cholesky factorisation
-(MUMPS) of K − σM. For free bodies the six analytic rigid-body modes are
+Two methods on one direct Cholesky factorisation (MUMPS) of K − σM:
+"krylovschur" (the default): SLEPc's Krylov–Schur with shift-and-invert,
+one solve per basis vector; "block": reference.algebra.block_lanczos,
+whose solves take a block of right-hand sides at once (free bodies). For free bodies the six analytic rigid-body modes are
 deflated, so the elastic modes come out M-orthogonal to them. Each pair is
 checked by its residual; non-convergence raises ConvergenceError naming how
 many pairs converged.
@@ -19,6 +21,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
+from reference.algebra.block_lanczos import block_lanczos, start_block
 from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.algebra.symmetric_storage import symmetric_copy
 
@@ -41,6 +44,15 @@ DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
 # or "aij" (the matrices as given).
 STORAGES = ("sbaij", "aij")
 DEFAULT_STORAGE = "sbaij"
+# "krylovschur": SLEPc, one solve per basis vector; "block": block Lanczos (reference/algebra/block_lanczos.py),
+# MUMPS solves of a block of right-hand sides at once (free bodies). bench/bench_reduction.py times both side
+# by side; the default stays SLEPc's until the bench, run alone on the machine, shows the block method faster.
+METHODS = ("krylovschur", "block")
+DEFAULT_METHOD = "krylovschur"
+# Columns per block of the block method: on the 30k-DOF panel (20 modes, tol 1e-10) 12 columns took 11
+# steps (132 solves), 24 took 8 (192), 40 did not converge within 12n basis vectors (a loaded machine:
+# 16.0 s and 17.5 s against 24.7 s for Krylov–Schur in the same run).
+BLOCK_SIZE = 12
 # Largest accepted relative residual ||Kx - λMx|| / (|λ| ||x||) of a returned pair.
 RESIDUAL_LIMIT = 1e-6
 # A computed mode below this frequency is a rigid-body mode (or a mechanism).
@@ -74,22 +86,38 @@ def solve_eigen(
     prefix: str = "nomo_eigen_",
     progress=None,
     storage: str = DEFAULT_STORAGE,
+    method: str | None = None,
+    coords=None,
 ) -> EigenResult:
     """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
 
-    deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body).
+    deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body); M-orthonormal
+               for the block method.
     progress:  callable(str) for progress lines (rank 0 prints), or None.
-    storage:   "sbaij" (symmetric block copies of K and M for the solve) or "aij" (as given).
+    storage:   "sbaij" (symmetric block copies of K and M for the solve) or "aij" (as given); SLEPc only.
+    method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD`); "block" needs
+               ``coords`` and a positive definite M (a free body: it has no purification).
+    coords:    (n_owned_nodes, 3) node coordinates (m): the block method's starting block is a function of them.
     """
     if int(n) != n or n < 1:
         raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
     if storage not in STORAGES:
         raise InputError(f"eigen solve: storage = {storage!r} must be one of {', '.join(STORAGES)}")
-    n = int(n)
     # Purification (one more solve and product per converged vector) removes components in the null
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
+    method = DEFAULT_METHOD if method is None else method
+    if method not in METHODS:
+        raise InputError(f"eigen solve: method = {method!r} must be one of {', '.join(METHODS)}")
+    if method == "block" and (coords is None or not spd_mass):
+        raise InputError("eigen solve: the block method needs `coords`, the owned node coordinates "
+                         "(coords=eb.owned_node_coordinates()), and a positive definite M (no Dirichlet rows); "
+                         "give method='krylovschur'")
+    n = int(n)
+    if method == "block":
+        return _solve_block(K, M, n, deflation, shift, {**DEFAULT_OPTIONS, **(options or {})}, prefix, progress,
+                            coords)
     merged = {**DEFAULT_OPTIONS, **({"eps_purify": 0} if spd_mass else {}), **(options or {})}
     # The user's PETSC_OPTIONS win over these defaults; the solver removes them again after the solve.
     copies = []
@@ -130,3 +158,27 @@ def solve_eigen(
             solver.destroy()
         for c in copies:
             c.destroy()
+
+
+def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords) -> EigenResult:
+    """solve_eigen's block method: block Lanczos, then the residual check of every returned pair."""
+    tol = float(options.get("eps_tol", DEFAULT_OPTIONS["eps_tol"]))
+    factor_options = {"mat_mumps_icntl_7": options.get("st_mat_mumps_icntl_7", DEFAULT_OPTIONS["st_mat_mumps_icntl_7"])}
+    b = BLOCK_SIZE
+    start = start_block(np.asarray(coords, dtype=float), b)
+    res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
+                        prefix=prefix, solver_options=factor_options, progress=progress)
+    # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
+    residuals = np.empty(n)
+    r, mx = K.createVecLeft(), M.createVecLeft()
+    for i, (lam, x) in enumerate(zip(res.eigenvalues, res.vectors)):
+        K.mult(x, r)
+        M.mult(x, mx)
+        r.axpy(-lam, mx)
+        residuals[i] = r.norm() / (abs(lam) * x.norm())
+    limit = max(100.0 * tol, RESIDUAL_LIMIT)
+    if not residuals.max() <= limit:
+        raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "
+                             f"(limit {limit:.1e})")
+    return EigenResult(eigenvalues=np.asarray(res.eigenvalues), vectors=list(res.vectors), residuals=residuals,
+                       iterations=res.steps, n_converged=n)

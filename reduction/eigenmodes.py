@@ -32,7 +32,14 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reduction.eigen import DEFAULT_OPTIONS, DEFAULT_SHIFT, RESIDUAL_LIMIT, RIGID_FREQUENCY_HZ, solve_eigen
+from reduction.eigen import (
+    DEFAULT_METHOD,
+    DEFAULT_OPTIONS,
+    DEFAULT_SHIFT,
+    RESIDUAL_LIMIT,
+    RIGID_FREQUENCY_HZ,
+    solve_eigen,
+)
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
 from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
@@ -102,7 +109,7 @@ def rigid_body_modes(M: PETSc.Mat, coords: np.ndarray, *, K: PETSc.Mat | None = 
 
 def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, frame: str = "buckens",
                constraints=(), rigid: bool = False, shift: float = DEFAULT_SHIFT, options: dict | None = None,
-               prefix: str = "nomo_eigen_", progress=None) -> ModeSet:
+               prefix: str = "nomo_eigen_", progress=None, method: str | None = None) -> ModeSet:
     """The n lowest elastic eigenmodes, M-normalised, kind "eigen" (rigid modes first if ``rigid``).
 
     free:        True: K, M of the unsupported body; False: supported (Dirichlet rows in K, M, and/or
@@ -113,6 +120,8 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     constraints: PETSc Vecs c_i, modes satisfy c_iᵀφ = 0 exactly (interface supports, the clamped frame).
     rigid:       free bodies: prepend the six M-orthonormal rigid-body modes (kind "rigid").
     options:     SLEPc/PETSc options under ``prefix`` (reduction.eigen.DEFAULT_OPTIONS).
+    method:      reduction.eigen's method for a free body in the Buckens frame ("krylovschur", "block";
+                 None: reduction.eigen.DEFAULT_METHOD); the other problems use SLEPc.
     """
     if frame not in FRAMES:
         raise InputError(f"eigenmodes: frame = {frame!r} must be one of {', '.join(FRAMES)}")
@@ -136,7 +145,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
         lam, vecs, res, its, nconv = _solve_constrained(K, M, n, constraints, shift, options, prefix, progress)
     else:
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
-                        prefix=prefix, progress=progress)
+                        prefix=prefix, progress=progress, method=method, coords=coords)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
     mv = M.createVecLeft()
     for v in vecs:
@@ -155,6 +164,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                              "supports or constraints)")
     prov = {"eigen": {"frame": frame if free else "supported", "n_constraints": len(constraints),
                       "shift": shift, "prefix": prefix, "options": {**DEFAULT_OPTIONS, **(options or {})},
+                      "method": "krylovschur" if constraints or not free else (method or DEFAULT_METHOD),
                       "iterations": int(its), "n_converged": int(nconv), "max_residual": float(np.max(res))}}
     modes = ModeSet(vecs, ("eigen",) * len(vecs), freqs, tuple(f"eigen {i + 1}" for i in range(len(vecs))),
                     "mass", prov)

@@ -1,0 +1,269 @@
+"""Block shift-and-invert Lanczos for K x = λ M x (K, M symmetric, M positive definite): the lowest eigenpairs.
+
+Why a block method. A sparse direct solve with one right-hand side streams
+the whole Cholesky factor through memory for two triangular sweeps, and is
+memory-bound; with a block of b right-hand sides (MUMPS's MatMatSolve) the
+factor is read once for all of them. On the 48k-DOF Q2 panel one solve took
+421 ms and a block of 20 took 1131 ms, 57 ms a column (7.4× less; measured
+on a loaded machine, reference/algebra/block_lanczos.py's bench:
+``bench/bench_reduction.py``). SLEPc's Krylov–Schur applies the operator to
+one vector at a time (53 solves and 275 products with K or M for 20 modes),
+so its time is bounded below by one solve per basis vector; this method
+needs a few block solves.
+
+The method. With σ below the wanted eigenvalues and A = K − σM positive
+definite (one Cholesky factorisation), the operator Op = A⁻¹M is
+self-adjoint in the M inner product and has eigenvalues θ = 1/(λ − σ), the
+largest for the lowest λ. From a block V₀ (b columns, M-orthonormal and
+M-orthogonal to the deflation space R) the block Krylov space
+span{V₀, Op V₀, Op² V₀, ...} is built block by block,
+
+    W = Op V_j = A⁻¹ (M V_j)     (one MatMatSolve; M V_j is kept from step j)
+    W ← W − Σ_i V_i (V_iᵀ M W) − R (Rᵀ M W), twice (classical Gram–Schmidt with
+        reorthogonalisation, in the M inner product; M W from one product
+        with M, the corrections by linear algebra on the kept M V)
+    W = V_{j+1} L_jᵀ             (Cholesky of WᵀMW: M-orthonormal block)
+
+and the coefficients form the block tridiagonal H = VᵀM Op V of the Krylov
+space, whose eigenpairs (θ, y) give the Ritz pairs λ = σ + 1/θ, x = V y. The
+residual of the operator, Op x − θ x = V_{k+1} L_k (the last block of y),
+costs nothing: ‖Op x − θ x‖_M / |θ| = ‖L_k y_last‖ / |θ| is SLEPc's relative
+error estimate of the transformed problem ("rel" test), and the iteration
+stops when the n wanted pairs are all below ``tol``. The caller checks the
+residual of the original pencil, ‖K x − λ M x‖ / (|λ| ‖x‖), as for SLEPc's
+pairs.
+
+The starting block is pseudo-random but a function of the node coordinates
+only (``start``), so a run gives the same numbers on any number of ranks up to
+round-off; random, not smooth, so that no symmetry of a body can make it
+orthogonal to a wanted mode.
+
+PETSc, numpy; no SLEPc, no DOLFINx.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from petsc4py import PETSc
+
+from core.errors import ConvergenceError, InputError, NumericalError
+from reference.algebra.direct import DirectSolver
+from reference.algebra.symmetric_storage import symmetric_copy
+
+__all__ = ["BlockLanczosResult", "block_lanczos", "start_block"]
+
+# The block grows the Krylov space until n pairs converge or the basis reaches this many times n columns.
+MAX_BASIS_FACTOR = 12
+# Columns of a new block whose M-norm after orthogonalisation fell below this fraction of the norm before
+# are dependent on the basis and dropped (an invariant subspace was found, or round-off).
+DEPENDENT = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class BlockLanczosResult:
+    """The n lowest eigenpairs above the shift, ascending; vectors M-normalised.
+
+    estimates: ‖Op x − θ x‖_M/|θ| of each pair (the transformed problem's relative residual)
+    steps: block steps; solves: right-hand sides solved (columns of all blocks); basis: final basis size
+    timings: seconds of the factorisation, the block solves, the products with M and the rest
+             (orthogonalisation, Rayleigh–Ritz, the Ritz vectors)
+    """
+
+    eigenvalues: np.ndarray
+    vectors: list = field(repr=False)
+    estimates: np.ndarray
+    steps: int
+    solves: int
+    basis: int
+    timings: dict = field(default_factory=dict)
+
+
+def start_block(coords: np.ndarray, b: int) -> np.ndarray:
+    """(3 n_nodes, b) pseudo-random values in [−1, 1] that depend on the node coordinates (m) only.
+
+    coords: (n_nodes, 3) coordinates of this rank's displacement nodes in DOF order. A hash of
+    the coordinates (the fractional part of a large multiple of a sine) per component and column:
+    the same number for the same node on every partition.
+    """
+    coords = np.asarray(coords, dtype=float)
+    scale = max(float(np.abs(coords).max(initial=0.0)), 1e-300)
+    x = coords / scale
+    out = np.empty((3 * x.shape[0], b))
+    for j in range(b):
+        for k in range(3):
+            a = np.array([12.9898, 78.233, 37.719]) * (1.0 + 0.618 * j + 0.271 * k)
+            h = np.sin(x @ a + 1.3 * j + 2.1 * k) * 43758.5453
+            out[k::3, j] = 2.0 * (h - np.floor(h)) - 1.0
+    return out
+
+
+def _dense(comm, local: np.ndarray, n_global: int) -> PETSc.Mat:
+    """A PETSc dense Mat on ``comm`` over the local rows ``local`` (n_local, b), copied."""
+    n_local, b = local.shape
+    D = PETSc.Mat().createDense([[n_local, n_global], [PETSc.DECIDE, b]], comm=comm)
+    D.setUp()
+    D.getDenseArray()[:] = local
+    D.assemble()
+    return D
+
+
+class _Products:
+    """Block products on the local rows: M X, A⁻¹ X (MatMatSolve) and inner products Xᵀ Y summed over ranks."""
+
+    def __init__(self, M: PETSc.Mat, solver: DirectSolver):
+        self.M, self.solver = M, solver
+        self.seconds = {"solves": 0.0, "products": 0.0}
+        self.comm = M.getComm()
+        self.n_global = M.getSize()[0]
+        self.factor = solver.ksp.getPC().getFactorMatrix()
+        self.mpi = self.comm.tompi4py()
+
+    def mult_M(self, X: np.ndarray) -> np.ndarray:
+        t = time.perf_counter()
+        D = _dense(self.comm, X, self.n_global)
+        P = self.M.matMult(D)
+        out = P.getDenseArray().copy()
+        D.destroy()
+        P.destroy()
+        self.seconds["products"] += time.perf_counter() - t
+        return out
+
+    def solve(self, B: np.ndarray) -> np.ndarray:
+        t = time.perf_counter()
+        D = _dense(self.comm, B, self.n_global)
+        X = D.duplicate()
+        self.factor.matSolve(D, X)
+        out = X.getDenseArray().copy()
+        D.destroy()
+        X.destroy()
+        self.seconds["solves"] += time.perf_counter() - t
+        return out
+
+    def dot(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        return self.mpi.allreduce(X.T @ Y)
+
+
+def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np.ndarray,
+                  deflation=(), tol: float = 1e-10, block: int | None = None, prefix: str = "nomo_eigen_",
+                  solver_options: dict | None = None, progress=None) -> BlockLanczosResult:
+    """The ``n`` eigenpairs of K x = λ M x nearest above ``shift`` (see the module docstring).
+
+    start:      (n_local, ≥ block) starting values (:func:`start_block`)
+    deflation:  PETSc Vecs R, M-orthonormal, to keep the eigenvectors M-orthogonal to (rigid modes)
+    block:      columns per block (default n + 4, at most the columns of ``start``)
+    prefix:     options prefix of the factorisation of K − σM (a MUMPS Cholesky, reference.algebra.direct)
+    """
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise InputError(f"block Lanczos: number of pairs n = {n!r} must be a whole number >= 1")
+    n = int(n)
+    b = int(block) if block is not None else n + 4
+    start = np.asarray(start, dtype=float)
+    n_local = M.getLocalSize()[0]
+    if start.ndim != 2 or start.shape[0] != n_local or start.shape[1] < b or b < 1:
+        raise InputError(f"block Lanczos: start block of shape {start.shape} must be ({n_local}, >= {b})")
+    n_global = M.getSize()[0]
+    A = K.duplicate(copy=True)
+    A.axpy(-float(shift), M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    As = symmetric_copy(A)       # MUMPS reads the upper triangle: half the entries to convert
+    A.destroy()
+    solver = None
+    t_start = time.perf_counter()
+    try:
+        solver = DirectSolver(As, prefix=prefix + "block_", options=solver_options)
+        t_factor = time.perf_counter() - t_start
+        ops = _Products(M, solver)
+        R = np.column_stack([r.getArray(readonly=True) for r in deflation]) if deflation else np.zeros((n_local, 0))
+        MR = ops.mult_M(R) if R.shape[1] else R
+        max_basis = min(MAX_BASIS_FACTOR * n, n_global - R.shape[1])
+        V = np.zeros((n_local, 0))
+        MV = np.zeros((n_local, 0))
+        blocks: list[tuple[int, int]] = []          # column ranges of each block in V
+        H = np.zeros((0, 0))                        # VᵀM Op V (symmetric block tridiagonal, kept full)
+        W = start[:, :b].copy()
+        MW = ops.mult_M(W)
+        steps = solves = 0
+        while True:
+            # M-orthogonalise W against R and V (two passes), then within itself
+            coef = np.zeros((V.shape[1], W.shape[1]))
+            norm0 = np.sqrt(np.maximum(np.diag(ops.dot(W, MW)), 0.0))
+            for _ in range(2):
+                if R.shape[1]:
+                    c = ops.dot(R, MW)
+                    W -= R @ c
+                    MW -= MR @ c
+                if V.shape[1]:
+                    c = ops.dot(V, MW)
+                    W -= V @ c
+                    MW -= MV @ c
+                    coef += c
+            G = ops.dot(W, MW)
+            G = 0.5 * (G + G.T)
+            w, Q = np.linalg.eigh(G)
+            keep = w > (DEPENDENT * max(norm0.max(initial=0.0), 1e-300)) ** 2
+            if not keep.any():
+                raise ConvergenceError(f"block Lanczos: the Krylov space is exhausted at {V.shape[1]} vectors "
+                                       f"with fewer than {n} converged pairs (deflation too large?)")
+            T = Q[:, keep] / np.sqrt(w[keep])       # W T is M-orthonormal; W = (W T) Lᵀ, Lᵀ = T⁺
+            Lt = np.linalg.pinv(T)                  # (kept, b): the block's coefficients on the new vectors
+            Wn, MWn = W @ T, MW @ T
+            if blocks:
+                # the coefficients of Op V_last: on V (coef) and on the new block (Lt)
+                j0, j1 = blocks[-1]
+                size = V.shape[1] + Wn.shape[1]
+                Hn = np.zeros((size, size))
+                Hn[:V.shape[1], :V.shape[1]] = H
+                Hn[:V.shape[1], j0:j1] = coef
+                Hn[j0:j1, :V.shape[1]] = coef.T
+                H = Hn
+                H[V.shape[1]:, j0:j1] = Lt
+                H[j0:j1, V.shape[1]:] = Lt.T
+            else:
+                H = np.zeros((Wn.shape[1], Wn.shape[1]))
+            blocks.append((V.shape[1], V.shape[1] + Wn.shape[1]))
+            V = np.hstack([V, Wn])
+            MV = np.hstack([MV, MWn])
+            # Rayleigh–Ritz on the basis before the newest block (its Op image is not known yet)
+            if len(blocks) >= 2:
+                j0, j1 = blocks[-1]
+                Hk = H[:j0, :j0]
+                theta, Y = np.linalg.eigh(0.5 * (Hk + Hk.T))
+                order = np.argsort(-theta)[:n]
+                theta, Y = theta[order], Y[:, order]
+                # Op x − θ x = V_new (L y_last): M-norm ‖L y_last‖ with the last block of y
+                p0, p1 = blocks[-2]
+                est = np.linalg.norm(H[j0:j1, p0:p1] @ Y[p0:p1, :], axis=0) / np.abs(theta)
+                n_conv = int(np.sum(est <= tol)) if len(theta) >= n else 0
+                if progress:
+                    progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, n)}/{n} pairs converged")
+                if len(theta) >= n and np.all(est <= tol) and np.all(theta > 0):
+                    break
+                if V.shape[1] >= max_basis:
+                    raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {n} pairs with a basis of "
+                                           f"{V.shape[1]} vectors (largest estimate {est.max():.1e}, tol {tol:.0e})")
+            # the next block: Op V_last
+            j0, j1 = blocks[-1]
+            W = ops.solve(MV[:, j0:j1])
+            MW = ops.mult_M(W)
+            steps += 1
+            solves += j1 - j0
+        X = V[:, :Hk.shape[0]] @ Y
+        lam = float(shift) + 1.0 / theta
+        order = np.argsort(lam)
+        vecs = []
+        for j in order:
+            v = K.createVecRight()
+            v.setArray(X[:, j])
+            vecs.append(v)
+        if not np.all(np.isfinite(lam)):
+            raise NumericalError(f"block Lanczos: non-finite eigenvalues {lam}")
+        total = time.perf_counter() - t_start
+        timings = {"factorisation": t_factor, **ops.seconds}
+        timings["other"] = total - sum(timings.values())
+        return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, V.shape[1], timings)
+    finally:
+        if solver is not None:
+            solver.destroy()
+        As.destroy()

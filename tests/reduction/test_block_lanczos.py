@@ -1,0 +1,54 @@
+"""The block shift-and-invert Lanczos method (reference/algebra/block_lanczos.py) against SLEPc's Krylov–Schur.
+
+Both solve the free steel bar (tests/reduction/bodies.py) for its 20 lowest elastic modes, the six
+rigid modes deflated, on the same K and M at tol 1e-10. The two methods are independent (different
+Krylov spaces, starts and stopping tests), so they agree to the accuracy of each: for a symmetric
+pencil an eigenvalue's error is of the order of its residual squared times the condition of the
+mode (Rayleigh quotient), here residuals ~1e-8 at most in the original pencil's relative measure,
+so 1e-10 on λ leaves a factor 100 for the spread of the spectrum.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.errors import InputError
+from reduction.eigen import solve_eigen
+from reduction.eigenmodes import eigenmodes, rigid_body_modes
+from tests.reduction.bodies import bar
+
+N = 20
+LAMBDA_AGREE = 1e-10
+# The Buckens conditions RᵀMφ = 0 are imposed by projection after the solve (eigenmodes): round-off.
+MEAN_AXIS = 1e-10
+
+
+@pytest.fixture(scope="module")
+def body():
+    return bar(size=0.03)
+
+
+def test_block_method_gives_slepcs_modes(body):
+    slepc = eigenmodes(body.K, body.M, N, free=True, coords=body.coords, method="krylovschur")
+    block = eigenmodes(body.K, body.M, N, free=True, coords=body.coords, method="block")
+    lam_s, lam_b = (np.asarray(m.frequencies_hz) ** 2 for m in (slepc, block))
+    assert np.abs(lam_b / lam_s - 1.0).max() < LAMBDA_AGREE, (lam_b / lam_s - 1.0)
+    assert block.provenance["eigen"]["method"] == "block"
+    rig = rigid_body_modes(body.M, body.coords)
+    coupling = np.abs(np.array([[r.dot(mv) for r in rig.vectors] for mv in
+                                (_times(body.M, v) for v in block.vectors)])).max()
+    assert coupling < MEAN_AXIS
+    # M-orthonormal, as SLEPc's
+    G = block.project(body.M)
+    assert np.abs(G - np.eye(N)).max() < 1e-10
+
+
+def _times(A, v):
+    y = A.createVecLeft()
+    A.mult(v, y)
+    return y
+
+
+def test_block_method_needs_coordinates(body):
+    with pytest.raises(InputError, match="coords"):
+        solve_eigen(body.K, body.M, 4, method="block")

@@ -11,7 +11,9 @@
    COLAMD) and eigsh given ``splu(K − σM, permc_spec="MMD_AT_PLUS_A")`` as OPinv, scipy's
    best ordering here (about 2x faster than the default). eigsh cannot deflate, so it computes
    20 + 6 pairs and the six rigid ones are dropped. Targets: ours >= 4x faster than
-   the default, >= 2x faster than the splu variant; the frequencies must agree.
+   the default, >= 3x faster than the splu variant, and within 1.5x of the bound, one
+   factorisation of K − σM plus one solve per wanted mode (timed in the same run); the
+   frequencies must agree. The block method (reduction.eigen, method "block") is timed too.
 2. Frequency-response modes for every carried load of all the panel's interfaces
    (reduction.frm: one factorisation of K − ω₀²M, the loads solved as one block) against
    the 20-mode eigen solve (target: less time).
@@ -158,6 +160,26 @@ def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
     rq = np.sqrt(np.diag(em.project(K)) / np.diag(em.project(M))) / (2 * math.pi)
     for A in em.vectors:
         A.destroy()
+    # the bound: one factorisation of K − σM (MUMPS Cholesky, SLEPc's settings) and one solve per wanted mode
+    from reference.algebra.direct import DirectSolver
+    from reference.algebra.symmetric_storage import symmetric_copy
+
+    A = K.duplicate(copy=True)
+    A.axpy(-DEFAULT_SHIFT, M)
+    S = symmetric_copy(A)
+    t = time.perf_counter()
+    solver = DirectSolver(S, prefix="bench_bound_", options={"mat_mumps_icntl_7": 3})
+    out["bound_factor_s"] = time.perf_counter() - t
+    b, x = K.createVecLeft(), K.createVecRight()
+    b.setRandom()
+    t = time.perf_counter()
+    for _ in range(n):
+        solver.solve(b, x)
+    out["bound_solves_s"] = time.perf_counter() - t
+    out["bound_s"] = out["bound_factor_s"] + out["bound_solves_s"]
+    solver.destroy()
+    for obj in (A, S, b, x):
+        obj.destroy()
     # the same with the block method (reduction.eigen METHODS): block solves of several right-hand sides
     t = time.perf_counter()
     eb = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol}, method="block")
@@ -350,12 +372,15 @@ def main(argv=None) -> int:
     eig = bench_eigen(model, args.modes, args.tol, args.skip_scipy)
     result["eigen"] = eig
     rows = [("ours (SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated)", eig["ours_s"], None, None)]
+    print(f"   bound: one factorisation {eig['bound_factor_s']:.2f} s + {args.modes} solves {eig['bound_solves_s']:.2f} s "
+          f"= {eig['bound_s']:.2f} s; SLEPc {_ratio(eig['ours_s'], eig['bound_s'])} of it, block "
+          f"{_ratio(eig['block_s'], eig['bound_s'])} (target <= 1.5x)")
     print(f"   block Lanczos (reduction.eigen method 'block', {eig['block_steps']} block steps): "
           f"{eig['block_s']:.2f} s = {_ratio(eig['block_s'], eig['ours_s'])} of SLEPc's; "
           f"max |f/f_ours - 1| {eig['block_diff']:.1e}")
     if not args.skip_scipy:
         rows += [("eigsh(sigma) default (SuperLU COLAMD)", eig["eigsh_default_s"], 4.0, "eigsh_default"),
-                 (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 2.0,
+                 (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 3.0,
                   "eigsh_splu")]
     print(f"   {'solver':<58} {'time s':>8} {'ours faster':>12} {'target':>13}  max |f/f_ours - 1| Ritz, RQ")
     for name, sec, target, key in rows:

@@ -49,10 +49,10 @@ DEFAULT_STORAGE = "sbaij"
 # by side; the default stays SLEPc's until the bench, run alone on the machine, shows the block method faster.
 METHODS = ("krylovschur", "block")
 DEFAULT_METHOD = "krylovschur"
-# Columns per block of the block method: on the 30k-DOF panel (20 modes, tol 1e-10) 12 columns took 11
-# steps (132 solves), 24 took 8 (192), 40 did not converge within 12n basis vectors (a loaded machine:
-# 16.0 s and 17.5 s against 24.7 s for Krylov–Schur in the same run).
-BLOCK_SIZE = 12
+# Columns per block of the block method: on the 30k-DOF panel (20 modes, tol 1e-10; a loaded machine, so
+# read ratios to the factorisation time F) 8 columns took 13 steps (104 solves, 3.9 F), 12 took 11 (132,
+# 3.9 F), 16 took 10 (160, 4.4 F); 40 did not converge within 12n basis vectors.
+BLOCK_SIZE = 8
 # Largest accepted relative residual ||Kx - λMx|| / (|λ| ||x||) of a returned pair.
 RESIDUAL_LIMIT = 1e-6
 # A computed mode below this frequency is a rigid-body mode (or a mechanism).

@@ -178,8 +178,10 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         R = np.column_stack([r.getArray(readonly=True) for r in deflation]) if deflation else np.zeros((n_local, 0))
         MR = ops.mult_M(R) if R.shape[1] else R
         max_basis = min(MAX_BASIS_FACTOR * n, n_global - R.shape[1])
-        V = np.zeros((n_local, 0))
-        MV = np.zeros((n_local, 0))
+        # the basis and its products with M, preallocated (columns [0, m) in use)
+        Vbuf = np.empty((n_local, max_basis + b), order="F")
+        MVbuf = np.empty((n_local, max_basis + b), order="F")
+        m = 0
         blocks: list[tuple[int, int]] = []          # column ranges of each block in V
         H = np.zeros((0, 0))                        # VᵀM Op V (symmetric block tridiagonal, kept full)
         W = start[:, :b].copy()
@@ -187,14 +189,15 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         steps = solves = 0
         while True:
             # M-orthogonalise W against R and V (two passes), then within itself
-            coef = np.zeros((V.shape[1], W.shape[1]))
+            V, MV = Vbuf[:, :m], MVbuf[:, :m]
+            coef = np.zeros((m, W.shape[1]))
             norm0 = np.sqrt(np.maximum(np.diag(ops.dot(W, MW)), 0.0))
             for _ in range(2):
                 if R.shape[1]:
                     c = ops.dot(R, MW)
                     W -= R @ c
                     MW -= MR @ c
-                if V.shape[1]:
+                if m:
                     c = ops.dot(V, MW)
                     W -= V @ c
                     MW -= MV @ c
@@ -204,7 +207,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
             w, Q = np.linalg.eigh(G)
             keep = w > (DEPENDENT * max(norm0.max(initial=0.0), 1e-300)) ** 2
             if not keep.any():
-                raise ConvergenceError(f"block Lanczos: the Krylov space is exhausted at {V.shape[1]} vectors "
+                raise ConvergenceError(f"block Lanczos: the Krylov space is exhausted at {m} vectors "
                                        f"with fewer than {n} converged pairs (deflation too large?)")
             T = Q[:, keep] / np.sqrt(w[keep])       # W T is M-orthonormal; W = (W T) Lᵀ, Lᵀ = T⁺
             Lt = np.linalg.pinv(T)                  # (kept, b): the block's coefficients on the new vectors
@@ -212,19 +215,20 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
             if blocks:
                 # the coefficients of Op V_last: on V (coef) and on the new block (Lt)
                 j0, j1 = blocks[-1]
-                size = V.shape[1] + Wn.shape[1]
+                size = m + Wn.shape[1]
                 Hn = np.zeros((size, size))
-                Hn[:V.shape[1], :V.shape[1]] = H
-                Hn[:V.shape[1], j0:j1] = coef
-                Hn[j0:j1, :V.shape[1]] = coef.T
+                Hn[:m, :m] = H
+                Hn[:m, j0:j1] = coef
+                Hn[j0:j1, :m] = coef.T
                 H = Hn
-                H[V.shape[1]:, j0:j1] = Lt
-                H[j0:j1, V.shape[1]:] = Lt.T
+                H[m:, j0:j1] = Lt
+                H[j0:j1, m:] = Lt.T
             else:
                 H = np.zeros((Wn.shape[1], Wn.shape[1]))
-            blocks.append((V.shape[1], V.shape[1] + Wn.shape[1]))
-            V = np.hstack([V, Wn])
-            MV = np.hstack([MV, MWn])
+            blocks.append((m, m + Wn.shape[1]))
+            Vbuf[:, m:m + Wn.shape[1]] = Wn
+            MVbuf[:, m:m + Wn.shape[1]] = MWn
+            m += Wn.shape[1]
             # Rayleigh–Ritz on the basis before the newest block (its Op image is not known yet)
             if len(blocks) >= 2:
                 j0, j1 = blocks[-1]
@@ -240,16 +244,16 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
                     progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, n)}/{n} pairs converged")
                 if len(theta) >= n and np.all(est <= tol) and np.all(theta > 0):
                     break
-                if V.shape[1] >= max_basis:
+                if m >= max_basis:
                     raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {n} pairs with a basis of "
-                                           f"{V.shape[1]} vectors (largest estimate {est.max():.1e}, tol {tol:.0e})")
+                                           f"{m} vectors (largest estimate {est.max():.1e}, tol {tol:.0e})")
             # the next block: Op V_last
             j0, j1 = blocks[-1]
-            W = ops.solve(MV[:, j0:j1])
+            W = ops.solve(MVbuf[:, j0:j1])
             MW = ops.mult_M(W)
             steps += 1
             solves += j1 - j0
-        X = V[:, :Hk.shape[0]] @ Y
+        X = Vbuf[:, :Hk.shape[0]] @ Y
         lam = float(shift) + 1.0 / theta
         order = np.argsort(lam)
         vecs = []
@@ -262,7 +266,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         total = time.perf_counter() - t_start
         timings = {"factorisation": t_factor, **ops.seconds}
         timings["other"] = total - sum(timings.values())
-        return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, V.shape[1], timings)
+        return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, m, timings)
     finally:
         if solver is not None:
             solver.destroy()

@@ -56,6 +56,8 @@ __all__ = ["BlockLanczosResult", "block_lanczos", "start_block"]
 
 # The block grows the Krylov space until n pairs converge or the basis reaches this many times n columns.
 MAX_BASIS_FACTOR = 12
+# ... and at least this many blocks (a few wanted pairs need a few blocks, whatever n)
+MIN_BLOCKS = 16
 # Columns of a new block whose M-norm after orthogonalisation fell below this fraction of the norm before
 # are dependent on the basis and dropped (an invariant subspace was found, or round-off).
 DEPENDENT = 1e-10
@@ -177,7 +179,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         ops = _Products(M, solver)
         R = np.column_stack([r.getArray(readonly=True) for r in deflation]) if deflation else np.zeros((n_local, 0))
         MR = ops.mult_M(R) if R.shape[1] else R
-        max_basis = min(MAX_BASIS_FACTOR * n, n_global - R.shape[1])
+        max_basis = min(max(MAX_BASIS_FACTOR * n, MIN_BLOCKS * b), n_global - R.shape[1])
         # the basis and its products with M, preallocated (columns [0, m) in use)
         Vbuf = np.empty((n_local, max_basis + b), order="F")
         MVbuf = np.empty((n_local, max_basis + b), order="F")

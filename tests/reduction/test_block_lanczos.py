@@ -52,3 +52,10 @@ def _times(A, v):
 def test_block_method_needs_coordinates(body):
     with pytest.raises(InputError, match="coords"):
         solve_eigen(body.K, body.M, 4, method="block")
+
+
+def test_block_method_for_one_mode(body):
+    """Fewer wanted pairs than a block's columns: the basis still grows by whole blocks until converged."""
+    slepc = eigenmodes(body.K, body.M, 1, free=True, coords=body.coords, method="krylovschur")
+    block = eigenmodes(body.K, body.M, 1, free=True, coords=body.coords, method="block")
+    assert abs(block.frequencies_hz[0] ** 2 / slepc.frequencies_hz[0] ** 2 - 1.0) < LAMBDA_AGREE

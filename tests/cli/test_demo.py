@@ -15,6 +15,8 @@ def test_demo_runs_end_to_end(tmp_path):
     proc = run_nomo(["demo", "-o", out, "--t-end", "2"])
     assert "blas" in proc.stdout and "dolfinx" in proc.stdout  # the system header
     assert "final hinge angles [deg]" in proc.stdout
+    # the phases: the reductions with their form compilation (JIT) apart, and the simulation
+    assert "phases: modal data" in proc.stdout and "form compilation, JIT" in proc.stdout, proc.stdout[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     # the end of the step grid, t0 + n·dt: dt's representation and the product round, γ_2 relative
     assert summary["t_end"] == pytest.approx(2.0, rel=gamma(2))

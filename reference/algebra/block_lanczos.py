@@ -52,7 +52,7 @@ from core.errors import ConvergenceError, InputError, NumericalError
 from reference.algebra.direct import DirectSolver
 from reference.algebra.symmetric_storage import symmetric_copy
 
-__all__ = ["BlockLanczosResult", "block_lanczos", "start_block"]
+__all__ = ["BlockLanczosResult", "block_lanczos", "dense_matrix", "start_block"]
 
 # The block grows the Krylov space until n pairs converge or the basis reaches this many times n columns.
 MAX_BASIS_FACTOR = 12
@@ -101,8 +101,8 @@ def start_block(coords: np.ndarray, b: int) -> np.ndarray:
     return out
 
 
-def _dense(comm, local: np.ndarray, n_global: int) -> PETSc.Mat:
-    """A PETSc dense Mat on ``comm`` over the local rows ``local`` (n_local, b), copied."""
+def dense_matrix(comm, local: np.ndarray, n_global: int) -> PETSc.Mat:
+    """A PETSc dense Mat on ``comm`` with this rank's rows ``local`` (n_local, b), copied; n_global rows in all."""
     n_local, b = local.shape
     D = PETSc.Mat().createDense([[n_local, n_global], [PETSc.DECIDE, b]], comm=comm)
     D.setUp()
@@ -124,7 +124,7 @@ class _Products:
 
     def mult_M(self, X: np.ndarray) -> np.ndarray:
         t = time.perf_counter()
-        D = _dense(self.comm, X, self.n_global)
+        D = dense_matrix(self.comm, X, self.n_global)
         P = self.M.matMult(D)
         out = P.getDenseArray().copy()
         D.destroy()
@@ -134,7 +134,7 @@ class _Products:
 
     def solve(self, B: np.ndarray) -> np.ndarray:
         t = time.perf_counter()
-        D = _dense(self.comm, B, self.n_global)
+        D = dense_matrix(self.comm, B, self.n_global)
         X = D.duplicate()
         self.factor.matSolve(D, X)
         out = X.getDenseArray().copy()

@@ -69,6 +69,9 @@ from reference.inertia_forms import BodyLoad
 from reference.model import ReferenceModel
 
 SCHEMA = "nomo-unit-kgeo/1"
+# A relieved load below this fraction of the load (‖·‖₁) is round-off of M r for a rigid field r (the
+# summation error of M's rows, ~1e-15 relative); a load with any deformation leaves O(1) of itself.
+RIGID_LOAD_TOL = 1e-12
 _AXES = "xyz"
 OMEGA_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
@@ -218,7 +221,20 @@ class UnitLoadSolver:
         return u
 
     def geometric_stiffness(self, f: PETSc.Vec) -> PETSc.Mat:
-        """K_geo(σ(u)) of the stress state of load f (N/m)."""
+        """K_geo(σ(u)) of the stress state of load f (N/m).
+
+        A free body's load that inertia relief cancels (a rigid-body acceleration: the load is M r for a
+        rigid field r, by the rule of reference.quadrature's body_load kind) has no stress: K_geo = 0,
+        returned with K's pattern, without the solve and the assembly.
+        """
+        if self.free:
+            g = self.relieved(f)
+            rest = g.norm(PETSc.NormType.NORM_1)
+            g.destroy()
+            if rest <= RIGID_LOAD_TOL * f.norm(PETSc.NormType.NORM_1):
+                Z = self.model.K.duplicate(copy=False)
+                Z.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+                return Z
         u = self.displacement(f)
         try:
             return self.kgeo.assemble(u)

@@ -59,3 +59,29 @@ def test_block_method_for_one_mode(body):
     slepc = eigenmodes(body.K, body.M, 1, free=True, coords=body.coords, method="krylovschur")
     block = eigenmodes(body.K, body.M, 1, free=True, coords=body.coords, method="block")
     assert abs(block.frequencies_hz[0] ** 2 / slepc.frequencies_hz[0] ** 2 - 1.0) < LAMBDA_AGREE
+
+
+_SNIPPET = """
+import json
+from mpi4py import MPI
+from reduction.eigenmodes import eigenmodes
+from tests.reduction.bodies import bar
+b = bar(size=0.03)
+m = eigenmodes(b.K, b.M, 12, free=True, coords=b.coords, method="block")
+if MPI.COMM_WORLD.rank == 0:
+    print("FREQ", json.dumps([float(f) for f in m.frequencies_hz]))
+"""
+
+
+@pytest.mark.mpi
+def test_block_method_two_ranks_give_the_serial_frequencies():
+    """The start block is a function of the node coordinates, so 2 ranks solve the same problem from the same
+    start: the frequencies agree to the solver's accuracy (LAMBDA_AGREE on λ, half of it on f)."""
+    import json
+
+    from tests.conftest import run_python
+
+    runs = [json.loads(next(line for line in run_python(_SNIPPET, ranks=r).stdout.splitlines()
+                            if line.startswith("FREQ"))[5:]) for r in (1, 2)]
+    f1, f2 = (np.array(f) for f in runs)
+    assert np.abs(f2 / f1 - 1.0).max() < 0.5 * LAMBDA_AGREE, np.abs(f2 / f1 - 1.0)

@@ -71,30 +71,58 @@ def ensure_modal_data(plan, comm, progress=None) -> dict:
     """{body name: modal data path}: every missing modal data file of ``plan`` computed into its cache.
 
     Collective on ``comm``. Each body's BodyFile is the plan's (read once, by the scene). Files are
-    written under a temporary name and renamed, so an interrupted run leaves no partial file. Bodies
-    with equal artifacts (six panels from one body file) share one computation.
+    written under a temporary name and renamed, so an interrupted run leaves no partial file; each
+    carries its content hash, checked here again: a truncated, corrupt or foreign entry is
+    recomputed with a warning (a UserWarning and a progress line). Bodies with equal artifacts (six
+    panels from one body file) share one computation, and a lock file per entry
+    (``<cache>/<hash>.lock``) makes a concurrent run on the same cache wait and use this run's file
+    instead of computing it again.
     """
+    import warnings
+
+    from core.files import check_output_folder, file_lock
     from reduction.modal_data import write_modal_data
     from reduction.reduce_body import reduce_body
+    from scenes.plan import cache_entry_state
 
     say = progress or (lambda msg: None)
     paths, done = {}, set()
-    for b in plan.bodies:
-        if b.kind != "flexible":
-            continue
+    todo = [b for b in plan.bodies if b.kind == "flexible"]
+    if any(not b.modal_data.cached for b in todo):       # before any reduction: the places it writes to
+        from reference.dolfinx_compat import check_jit_cache
+
+        run_on_root(comm, lambda: check_output_folder(plan.cache, f"cache folder '{plan.cache}'", create=True),
+                    what="checking the cache folder", error_type=InputError)
+        check_jit_cache()
+    for b in todo:
         art = b.modal_data
         paths[b.body] = art.path
-        if art.hash in done or os.path.isfile(art.path):
+        if art.hash in done:
             continue
         done.add(art.hash)
-        say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
-        red = reduce_body(b.resolved, comm, progress=progress, command_line=art.command or "")
-        def write(path=art.path, data=red.data):
-            os.makedirs(os.path.dirname(path), exist_ok=True)
-            write_modal_data(path, data)          # atomic: a temporary file beside it, renamed when complete
+        lock = None
+        if comm.rank == 0:
+            lock = file_lock(os.path.join(plan.cache, f"{art.hash}.lock"))
+            lock.__enter__()                     # held while every rank reduces; released below
+        try:
+            state, why = run_on_root(comm, lambda a=art: cache_entry_state(a.path, a.hash), what="reading the cache")
+            if state == "hit":
+                continue
+            if state == "bad":
+                msg = f"cache entry {art.path} for '{b.body}' {why}: recomputing it"
+                warnings.warn(msg, stacklevel=2)
+                say(f"warning: {msg}")
+            say(f"modal data for '{b.body}' ({os.path.basename(b.body_file)}, {b.modes_label}) is not cached: reducing")
+            red = reduce_body(b.resolved, comm, progress=progress, command_line=art.command or "")
 
-        run_on_root(comm, write, what=f"writing {art.path}")
-        say(f"  -> {art.path}")
+            def write(path=art.path, data=red.data, key=art.hash):
+                write_modal_data(path, data, cache_key=key)   # atomic: a temporary file beside it, renamed
+
+            run_on_root(comm, write, what=f"writing {art.path}")
+            say(f"  -> {art.path}")
+        finally:
+            if lock is not None:
+                lock.__exit__(None, None, None)
     return paths
 
 
@@ -389,18 +417,29 @@ def summarise(setup: Setup, res, wall_s: float) -> dict:
             "wall_s": wall_s}
 
 
-def _hinge_spread(setup: Setup, res) -> dict | None:
-    """How far apart the latched hinges are: the largest spread (max − min over the hinges that latch at the
-    same angle) of their angles over the run, in degrees, and when it occurred."""
+def _latch_groups(setup: Setup, res) -> dict:
+    """{latch angle (deg): [hinge angle outputs]} of the hinges that latch at the same angle (two or more)."""
     groups = {}
     for latch in setup.latches.values():
         name = f"angle.{latch.joint.name}"
         if name in res.outputs:
             groups.setdefault(round(math.degrees(latch.angle), 6), []).append(name)
+    return {a: names for a, names in groups.items() if len(names) >= 2}
+
+
+def hinge_spread_history(setup: Setup, res) -> np.ndarray | None:
+    """The hinge spread at each output time (deg): the largest, over the groups of hinges that latch at the
+    same angle, of max − min of their angles; None without such a group (or without hinge_angles outputs)."""
+    spreads = [np.ptp(np.column_stack([res.outputs[n] for n in names]), axis=1)
+               for names in _latch_groups(setup, res).values()]
+    return np.max(spreads, axis=0) if spreads else None
+
+
+def _hinge_spread(setup: Setup, res) -> dict | None:
+    """How far apart the latched hinges are: the largest spread (max − min over the hinges that latch at the
+    same angle) of their angles over the run, in degrees, and when it occurred."""
     best = None
-    for angle, names in groups.items():
-        if len(names) < 2:
-            continue
+    for angle, names in _latch_groups(setup, res).items():
         A = np.column_stack([res.outputs[n] for n in names])
         s = A.max(axis=1) - A.min(axis=1)
         k = int(np.argmax(s))
@@ -412,12 +451,17 @@ def _hinge_spread(setup: Setup, res) -> dict | None:
 
 # ================================================================================= files
 def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plots: bool = True) -> list[str]:
-    """results.h5, outputs.csv, summary.json and plots/*.png in ``outdir``, staged and renamed into place."""
+    """results.h5, outputs.csv, summary.json and plots/*.png in ``outdir``, staged and renamed into place.
+
+    The plots are drawn first: one that fails is left out with a warning in the summary (never the
+    other files). results.h5 is built in memory and written with plain file I/O, so a full disk is an
+    OutputError naming the file and the fix, and nothing of this run is published. Returns the paths
+    written.
+    """
     import json
 
-    import h5py
-
-    from core.files import staged_files
+    from core.files import staged_files, write_error
+    from reference.hdf5_files import hdf5_image, hdf5_in_memory
 
     setup, res = outcome.setup, outcome.result
     names = list(setup.outputs)
@@ -426,8 +470,14 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
     dests = [os.path.join(outdir, f) for f in files + png]
     from mpi4py import MPI
 
+    failed: dict[int, str] = {}
     with staged_files(dests, comm=MPI.COMM_SELF) as tmp:
-        with h5py.File(tmp[0], "w") as h:
+        if plots:
+            failed = _plots(setup, res, tmp[3:], variant)
+            for k, err in failed.items():
+                outcome.summary.setdefault("warnings", []).append(
+                    f"plot {png[k]} not written ({err}); the other results are complete")
+        with hdf5_in_memory() as h:
             h.attrs["schema"] = "nomo-simulation/1"
             h.attrs["scene"] = setup.scene.source
             h.attrs["variant"] = variant or ""
@@ -444,39 +494,57 @@ def write_results(outdir: str, outcome: Outcome, variant: str | None = None, plo
             for b, (xs, ws) in res.layout.items():
                 st.attrs[f"{b}.x"] = [xs.start, xs.stop]
                 st.attrs[f"{b}.w"] = [ws.start, ws.stop]
-        with open(tmp[1], "w") as fh:
-            fh.write(",".join(["t [s]"] + [f"{n} [{setup.units.get(n, '')}]" for n in names]) + "\n")
-            cols = [res.t] + [np.asarray(res.outputs[n], dtype=float) for n in names]
-            for row in np.column_stack(cols):
-                fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
-        with open(tmp[2], "w") as fh:
-            json.dump(outcome.summary, fh, indent=2, default=float)
-        if plots:
-            _plots(setup, res, tmp[3:], variant)
-    return dests
+            image = hdf5_image(h)
+        target = dests[0]
+        try:
+            with open(tmp[0], "wb") as fh:
+                fh.write(image)
+            target = dests[1]
+            with open(tmp[1], "w") as fh:
+                fh.write(",".join(["t [s]"] + [f"{n} [{setup.units.get(n, '')}]" for n in names]) + "\n")
+                cols = [res.t] + [np.asarray(res.outputs[n], dtype=float) for n in names]
+                for row in np.column_stack(cols):
+                    fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
+            target = dests[2]
+            with open(tmp[2], "w") as fh:
+                json.dump(outcome.summary, fh, indent=2, default=float)
+        except OSError as exc:
+            raise write_error(target, exc) from None
+    return [d for k, d in enumerate(dests) if k < 3 or (k - 3) not in failed]
 
 
-def _plots(setup: Setup, res, paths, variant) -> None:
+def _plots(setup: Setup, res, paths, variant) -> dict[int, str]:
+    """Draw one PNG per output group; {index: error} of those that failed (their partial files removed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    failed = {}
     latch_t = [lt.time for lt in setup.latches.values() if lt.time is not None]
-    for (group, names), path in zip(setup.groups.items(), paths):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        for n in names:
-            ax.plot(res.t, res.outputs[n], label=n.split(".", 1)[1] if "." in n else n, lw=1)
-        for t in latch_t:
-            ax.axvline(t, color="0.8", lw=0.6, zorder=0)
-        units = sorted({setup.units.get(n, "") for n in names})
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(f"{group.replace('_', ' ')} [{', '.join(units)}]")
-        ax.set_title(f"{setup.scene.title}" + (f" ({variant})" if variant else ""))
-        if len(names) <= 12:
-            ax.legend(fontsize=7, ncol=2)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+    for k, ((group, names), path) in enumerate(zip(setup.groups.items(), paths)):
+        fig = None
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            fig, ax = plt.subplots(figsize=(8, 4.5))
+            for n in names:
+                ax.plot(res.t, res.outputs[n], label=n.split(".", 1)[1] if "." in n else n, lw=1)
+            for t in latch_t:
+                ax.axvline(t, color="0.8", lw=0.6, zorder=0)
+            units = sorted({setup.units.get(n, "") for n in names})
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(f"{group.replace('_', ' ')} [{', '.join(units)}]")
+            ax.set_title(f"{setup.scene.title}" + (f" ({variant})" if variant else ""))
+            if len(names) <= 12:
+                ax.legend(fontsize=7, ncol=2)
+            ax.grid(alpha=0.3)
+            fig.tight_layout()
+            fig.savefig(path, dpi=110)
+        except Exception as exc:  # noqa: BLE001 - one plot lost is reported, the other outputs are kept
+            failed[k] = f"{type(exc).__name__}: {exc}"
+            if os.path.exists(path):
+                os.unlink(path)
+        finally:
+            if fig is not None:
+                plt.close(fig)
+    return failed

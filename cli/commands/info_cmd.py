@@ -56,10 +56,12 @@ def run(args) -> int:
 
 def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
     """Counts, physical groups with areas and volumes, masses, quality of a mesh file."""
+    from meshes.checks import quality_warning
     from reference import dolfinx_compat as dfx
     from reference.body_mesh import read_msh
     from reference.elasticity import elastic_body, surface_areas, volume_and_mass
 
+    dfx.check_jit_cache()                 # the volumes and masses compile forms
     body = read_msh(path, comm)
     rep = body.report
     dofs = {}
@@ -86,7 +88,8 @@ def mesh_info(path: str, materials=None, comm=MPI.COMM_WORLD) -> dict:
                           seg.shape[1] == 2 else _curved_length(seg)} for name, seg in body.curves.items()},
         "points": {name: {"positions_m": np.asarray(xyz).tolist()} for name, xyz in body.points.items()},
         "mass_kg": sum(v[1] for v in vm.values()),
-        "quality": {"measure": rep.quality_measure, "worst": rep.worst_quality},
+        "quality": {"measure": rep.quality_measure, "worst": rep.worst_quality,
+                    "warning": quality_warning(rep, path)},
         "dolfinx": dfx.VERSION,
     }
 

@@ -41,6 +41,12 @@ def run(args) -> int:
     con.out(format_info(system_info()))
     con.out()
     out = os.path.abspath(args.output)
+    if comm.rank == 0 and os.path.isdir(os.path.dirname(out)):
+        # the demo's cache lives in its output folder, and a cache folder's parent must exist
+        # (scenes.simulate.ensure_modal_data): make the output folder first; a missing parent is
+        # left to run_scene's check, which names it
+        os.makedirs(out, exist_ok=True)
+    comm.barrier()
     run = run_scene(path_for(DEMO_SCENE), out, comm=comm, variant=args.variant, cache=os.path.join(out, "cache"),
                     overrides={} if args.t_end is None else {"t_end": args.t_end},
                     body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")

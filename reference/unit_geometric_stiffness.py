@@ -54,9 +54,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
-import dolfinx
 import numpy as np
-import ufl
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -68,9 +66,13 @@ from reference import dolfinx_compat as dfx
 from reference.algebra.constrained import RELIEF_REACTION_TOL, ConstrainedSystem, determinate_support_dofs, unit_vectors
 from reference.components import LOAD_COMPONENTS, skew
 from reference.geometric_stiffness import GeometricStiffness
+from reference.inertia_forms import BodyLoad
 from reference.model import ReferenceModel
 
 SCHEMA = "nomo-unit-kgeo/1"
+# A relieved load below this fraction of the load (‖·‖₁) is round-off of M r for a rigid field r (the
+# summation error of M's rows, ~1e-15 relative); a load with any deformation leaves O(1) of itself.
+RIGID_LOAD_TOL = 1e-12
 _AXES = "xyz"
 OMEGA_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 
@@ -151,14 +153,9 @@ class UnitLoadSolver:
                              "relief (free = True, the default for a free body)")
         self.model, self.free = model, free
         eb = model.eb
-        x = ufl.SpatialCoordinate(eb.mesh)
-        self._a0 = dolfinx.fem.Constant(eb.mesh, np.zeros(3, dtype=dfx.SCALAR))
-        self._A = dolfinx.fem.Constant(eb.mesh, np.zeros((3, 3), dtype=dfx.SCALAR))
-        v = ufl.TestFunction(eb.V)
-        # ρ (a0 + A x)·v has degree p + 1 on affine cells (x linear, v of degree p): exact, and the same
+        # −ρ (a0 + A x)·v has degree p + 1 on affine cells (x linear, v of degree p): exact, and the same
         # numbers as M applied to the rigid field a0 + A x (that is what makes a rigid acceleration relieve to 0).
-        dx = ufl.Measure("dx", domain=eb.mesh, metadata={"quadrature_degree": dfx.space_degree(eb.V) + 1})
-        self._inertia_form = dfx.form(-eb.rho * ufl.inner(self._a0 + ufl.dot(self._A, x), v) * dx)
+        self._body_load = BodyLoad(eb)
         if free:
             self.R = _rigid_modes(eb)
             self.MR = []
@@ -185,9 +182,7 @@ class UnitLoadSolver:
             load6[case.component] = scale
             f = self.model.interfaces[case.interface].load_vector(load6)
         else:
-            self._a0.value[:] = scale * np.asarray(case.a0)
-            self._A.value[:] = scale * np.asarray(case.A)
-            f = dfx.assemble_vector(self._inertia_form)
+            f = self._body_load.assemble(-scale * np.asarray(case.a0), -scale * np.asarray(case.A))
         self.model.zero_dirichlet(f)
         return f
 
@@ -227,7 +222,20 @@ class UnitLoadSolver:
         return u
 
     def geometric_stiffness(self, f: PETSc.Vec) -> PETSc.Mat:
-        """K_geo(σ(u)) of the stress state of load f (N/m)."""
+        """K_geo(σ(u)) of the stress state of load f (N/m).
+
+        A free body's load that inertia relief cancels (a rigid-body acceleration: the load is M r for a
+        rigid field r, by the rule of reference.quadrature's body_load kind) has no stress: K_geo = 0,
+        returned with K's pattern, without the solve and the assembly.
+        """
+        if self.free:
+            g = self.relieved(f)
+            rest = g.norm(PETSc.NormType.NORM_1)
+            g.destroy()
+            if rest <= RIGID_LOAD_TOL * f.norm(PETSc.NormType.NORM_1):
+                Z = self.model.K.duplicate(copy=False)
+                Z.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+                return Z
         u = self.displacement(f)
         try:
             return self.kgeo.assemble(u)

@@ -10,6 +10,7 @@ matplotlib finds no ffmpeg).
 from __future__ import annotations
 
 import os
+import sys
 
 from mpi4py import MPI
 
@@ -48,11 +49,21 @@ def run(args) -> int:
     from scenes.fields import FieldOptions
 
     fields = FieldOptions(dt=DEMO_FIELDS_DT if args.fields_dt is None else args.fields_dt, animation=True)
+    if comm.rank == 0 and os.path.isdir(os.path.dirname(out)):
+        # the demo's cache lives in its output folder, and a cache folder's parent must exist
+        # (scenes.simulate.ensure_modal_data): make the output folder first; a missing parent is
+        # left to run_scene's check, which names it
+        os.makedirs(out, exist_ok=True)
+    comm.barrier()
     run = run_scene(path_for(DEMO_SCENE), out, comm=comm, variant=args.variant, cache=os.path.join(out, "cache"),
                     fields=fields,
                     overrides={} if args.t_end is None else {"t_end": args.t_end},
                     body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")
     con.out(format_summary(run.summary, out))
+    dfx = sys.modules.get("reference.dolfinx_compat")    # loaded only where a reduction ran
+    jit_s, jit_n = dfx.jit_time() if dfx is not None else (0.0, 0)
+    con.out(f"phases: modal data {run.reduction_s:.1f} s ({len(run.plan.to_compute)} reduction(s); form "
+            f"compilation, JIT, {jit_s:.1f} s for {jit_n} forms), simulation {run.summary['wall_s']:.1f} s")
     con.out(f"plots: {os.path.join(out, 'plots')}; summary: {os.path.join(out, 'summary.json')}; "
             f"wall time {con.elapsed():.1f} s")
     return 0

@@ -103,5 +103,6 @@ def run(args) -> int:
     if args.exudyn and s["frame"] == "clamped":
         con.out("note: clamped-frame modes: Exudyn's gravity load leaves out the moment of the deformation "
                 "(Φ_tᵀMΨ ≠ 0); docs/exudyn.md's recipe adds it")
-    con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s")
+    con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s"
+            + f" (of it form compilation, JIT: {s['jit']['seconds']:.2f} s for {s['jit']['forms']} forms)")
     return 0

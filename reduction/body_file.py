@@ -8,9 +8,16 @@ checks and messages), and adds what the reduction needs:
   ball joint, a bushing: Fx, Fy, Fz) or ``"forces+moments"`` (default: all six);
   these are the unit loads of the frequency-response modes and of the unit
   geometric stiffness matrices;
-* ``[frame]``: ``type = "buckens"`` (free-free eigenmodes, mean axes; default)
-  or ``"clamped"`` with ``interface = NAME`` (modes with that interface's
-  rigid fit held, Bᵀφ = 0);
+* ``[frame]``: ``type = "buckens"`` (free-free eigenmodes, mean axes; default),
+  ``"clamped"`` with ``interface = NAME`` (modes with that interface's
+  rigid fit held, Bᵀφ = 0), or ``"supported"`` (modes of the body held by its
+  ``[[supports]]``);
+* ``[[supports]]`` (only with ``type = "supported"``): the same tables as a case
+  file's (``interface = NAME`` on a rigid fit, or ``surface | curve | point =
+  NAME`` on a physical group, node by node, with ``components``), held in the
+  FE model the modes are computed on, as SIMPACK's FEMBS or a Craig–Bampton
+  reduction holds the boundary DOFs: the reduced body is then meant to be
+  attached to ground or a joint there; they must hold the body (no mechanism);
 * ``[modes]``: the recipe — either explicit (``eigen = N``, ``frm =
   "all-interfaces" | "none" | [names]``, ``omega0 = "half-first" | Hz``,
   ``omega_max_hz``) or the paper's model F (``recipe = "F"``, ``omega_a_hz``);
@@ -36,11 +43,11 @@ from core.input_checks import read_toml
 from core.input_checks import set_dotted as _set_dotted
 from reference.case import Case, parse_case
 
-FRAMES = ("buckens", "clamped")
+FRAMES = ("buckens", "clamped", "supported")
 CARRIES = ("forces", "forces+moments")
 RECIPES = ("F",)
 DAMPING_TYPES = ("none", "rayleigh", "modal")
-TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "frame", "modes", "options")
+TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "supports", "frame", "modes", "options")
 MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution",
               "modal_derivatives", "select")
 SELECT_KEYS = ("by", "count", "threshold", "cases", "points")
@@ -115,7 +122,7 @@ class BodyFile:
 
     source: str
     title: str
-    case: Case                       # mesh, degree, materials, interfaces (no supports, no loads)
+    case: Case                       # mesh, degree, materials, interfaces, the [[supports]] (no loads)
     carries: dict                    # interface name -> "forces" | "forces+moments"
     frame: str = "buckens"
     frame_interface: str | None = None
@@ -161,14 +168,19 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
     case_raw = {k: raw[k] for k in ("title", "mesh", "element", "materials") if k in raw}
     case_raw["interfaces"] = ifaces
     case_raw["analysis"] = {"type": "linear_static"}  # placeholder: a body file runs no nodal analysis
+    if "supports" in raw:
+        if not isinstance(raw["supports"], list) or not raw["supports"]:
+            raise InputError(f"{src}: supports = {raw['supports']!r}: give [[supports]] tables, e.g. [[supports]] "
+                             "curve = \"edges\", components = [\"uy\"]")
+        case_raw["supports"] = raw["supports"]
     case = parse_case(case_raw, source=src)
 
     frame_t = raw.get("frame", {})
     _known(src, frame_t, ("type", "interface"), "[frame]")
     frame = frame_t.get("type", "buckens")
     if frame not in FRAMES:
-        raise InputError(f"{src}: [frame] type = {frame!r}: must be \"buckens\" (free-free, mean axes) or "
-                         "\"clamped\" (with interface = NAME)")
+        raise InputError(f"{src}: [frame] type = {frame!r}: must be \"buckens\" (free-free, mean axes), "
+                         "\"clamped\" (with interface = NAME) or \"supported\" (held by the [[supports]])")
     frame_iface = frame_t.get("interface")
     if frame == "clamped":
         if frame_iface not in carries:
@@ -177,6 +189,7 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
     elif frame_iface is not None:
         raise InputError(f"{src}: [frame] interface = {frame_iface!r} is only used with type = \"clamped\"; "
                          "remove it or set type = \"clamped\"")
+    _check_frame_supports(src, frame, frame_iface, case.supports)
 
     recipe = _parse_recipe(src, raw.get("modes"), carries, frame_iface, case.interfaces)
 
@@ -190,6 +203,24 @@ def parse_body_file(raw: dict, source: str = "body", text: str = "") -> BodyFile
     return BodyFile(src, str(raw.get("title", os.path.splitext(os.path.basename(src))[0])), case, carries,
                     frame, frame_iface, recipe, mode_shapes, stress_modes, kgeo, damping, text,
                     second_order=second_order)
+
+
+def _check_frame_supports(src, frame, frame_iface, supports) -> None:
+    """Supports belong to the "supported" frame only, which needs them: the other frames are other bodies."""
+    if frame == "supported" and not supports:
+        raise InputError(f"{src}: [frame] type = \"supported\" computes the modes of the body held by its [[supports]], "
+                         "but the file has none: add e.g. [[supports]] curve = \"edges\", components = [\"uy\"] (or "
+                         "use type = \"buckens\" for the free body)")
+    if not supports or frame == "supported":
+        return
+    if frame == "buckens":
+        raise InputError(f"{src}: [[supports]] with the Buckens frame: its modes are those of the free body (mean axes, "
+                         "the six rigid-body motions left to the multibody frame), which supports contradict; set "
+                         "[frame] type = \"supported\" (the modes of the body so held, for a body attached to ground "
+                         "or a joint there) or remove the [[supports]]")
+    raise InputError(f"{src}: [[supports]] with [frame] type = \"clamped\": the clamped frame holds interface "
+                     f"'{frame_iface}' alone; for more supports set type = \"supported\", drop interface and add "
+                     f"[[supports]] interface = \"{frame_iface}\" (all six components: the same clamp)")
 
 
 def _parse_recipe(src, t, carries, frame_iface, interfaces) -> RecipeSpec:

@@ -1,8 +1,8 @@
 """Reduce one body file to modal data: the pipeline behind `nomo reduce`.
 
-    body file ─► mesh, materials, interfaces (reference.model.build_model; checked before assembly)
-              ─► K, M of the unconstrained body
-              ─► modes: eigenmodes (Buckens or clamped frame) + frequency-response modes at ω₀
+    body file ─► mesh, materials, interfaces, supports (reference.model.build_model; checked before assembly)
+              ─► K, M of the unconstrained body (and with the Dirichlet supports of a supported frame)
+              ─► modes: eigenmodes (Buckens, clamped or supported frame) + frequency-response modes at ω₀
                  ─► orthogonalise (M-orthonormal, K-diagonal, dependent vectors dropped)
                  ─► deselect frm with ω̄ > omega_max_hz;     or the model-F recipe
               ─► invariants, interface motions Bᵀφ, damping, optional shapes / stress modes / unit K_geo
@@ -49,11 +49,26 @@ class Reduction:
 
 
 def _case_for(bf: BodyFile):
-    """The reference Case of the body: no loads; the clamped frame's interface as a six-component support."""
+    """The reference Case of the body: no loads; the clamped frame's interface as a six-component support,
+    the body file's [[supports]] for the supported frame, none for the Buckens frame."""
     from reference.components import Support
 
-    supports = (Support(bf.frame_interface),) if bf.frame == "clamped" else ()
+    supports = {"clamped": (Support(bf.frame_interface),) if bf.frame == "clamped" else (),
+                "supported": bf.case.supports, "buckens": ()}[bf.frame]
     return dataclasses.replace(bf.case, supports=supports)
+
+
+def _unsupported_matrices(model):
+    """(K, M) of the body without Dirichlet rows: the model's own, or assembled again when it has them.
+
+    The invariants integrate rigid-body fields against M (∫ρ φ dV is Φ_tᵀ M Φ), which rows zeroed at the
+    supported DOFs would cut short; the modes vanish there, so ΦᵀKΦ and ΦᵀMΦ are the same either way.
+    """
+    if not model.dirichlet:
+        return model.K, model.M
+    from reference.elasticity import assemble_mass, assemble_stiffness
+
+    return assemble_stiffness(model.eb), assemble_mass(model.eb)
 
 
 def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") -> Reduction:
@@ -72,16 +87,18 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
     if bf.recipe.eigen:                 # before assembly and the solve: a count the DOFs or memory cannot take
         from core.input_checks import mode_count
 
-        mode_count(f"{bf.source}: [modes] eigen", bf.recipe.eigen + (0 if bf.frame == "clamped" else 6), eb.n_dofs,
+        mode_count(f"{bf.source}: [modes] eigen", bf.recipe.eigen + (0 if bf.frame != "buckens" else 6), eb.n_dofs,
                    "lower [modes] eigen (--set modes.eigen=N)")
 
     t = time.perf_counter()
     K, M = model.K, model.M
+    K0, M0 = _unsupported_matrices(model)
     timings["assembly"] = time.perf_counter() - t
-    say(f"assembled K and M: {eb.n_dofs} DOFs, degree {bf.case.degree}")
+    say(f"assembled K and M: {eb.n_dofs} DOFs, degree {bf.case.degree}"
+        + (f", {len(bf.case.supports)} support(s)" if bf.frame == "supported" else ""))
 
     try:
-        modes, dropped, steps = _mode_set(bf, model, K, M, say, timings)
+        modes, dropped, steps = _mode_set(bf, model, K, M, say, timings, M0=M0)
     except NumericalError as exc:
         if eb.thin is None or not eb.thin.findings:
             raise
@@ -90,7 +107,7 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
 
     t = time.perf_counter()
     say(f"invariants of {len(modes)} modes")
-    inv = floating_frame_invariants(eb, modes, M, K)
+    inv = floating_frame_invariants(eb, modes, M0, K0)
     damping = reduced_damping(inv.modal_mass, inv.modal_stiffness, bf.damping.type, alpha=bf.damping.alpha,
                               beta=bf.damping.beta, ratio=bf.damping.ratio)
     timings["invariants"] = time.perf_counter() - t
@@ -106,6 +123,7 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
         "title": bf.title,
         "frame": bf.frame,
         "frame_interface": bf.frame_interface,
+        "supports": support_labels(bf),
         "n_modes": len(modes),
         "frequencies_hz": [{"index": i, "kind": k, "frequency_hz": float(f), "generator": g}
                            for i, (k, f, g) in enumerate(zip(modes.kinds, modes.frequencies_hz, modes.generators))],
@@ -132,8 +150,18 @@ def reduce_body(bf: BodyFile, comm, *, progress=None, command_line: str = "") ->
     return Reduction(summary, data, timings, model, modes)
 
 
+def support_labels(bf: BodyFile) -> list[str]:
+    """The supports of a supported frame as "curve edges: uy" (one per [[supports]]); [] for the other frames."""
+    if bf.frame != "supported":
+        return []
+    return [f"{s.on} {s.interface}: {','.join(s.components)}" + (" (patch)" if s.on == "interface"
+                                                                 and s.kind == "dirichlet" else "")
+            for s in bf.case.supports]
+
+
 # ---------------------------------------------------------------- modes
-def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dropped], list[str]]:
+def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet, list[Dropped], list[str]]:
+    """The final mode set of ``bf`` on K, M (with the supports' Dirichlet rows); M0: M without them."""
     from reduction.deselection import deselect_by_frequency
     from reduction.eigenmodes import eigenmodes, rigid_body_modes
     from reduction.frm import frequency_response_modes
@@ -144,32 +172,43 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
     r = bf.recipe
     eb = model.eb
     coords = eb.owned_node_coordinates()
+    M0 = M if M0 is None else M0
     clamped = bf.frame == "clamped"
-    constraints = list(model.interfaces[bf.frame_interface].columns) if clamped else []
+    free = bf.frame == "buckens"
+    # held bodies: the clamped frame's six Bᵀφ = 0 rows, or the supports' interface rows (their Dirichlet
+    # supports are in K and M)
+    constraints = list(model.interfaces[bf.frame_interface].columns) if clamped else list(model.constraint_vecs)
     if r.frm:
         comps = {n: LOAD_COMPONENTS[:3] if bf.carries[n] == "forces" else LOAD_COMPONENTS for n in r.frm}
         loads = unit_loads({n: model.interfaces[n] for n in r.frm}, comps)
+        for _, vec in loads:
+            # a load on supported DOFs goes into the supports: its static mode there is zero (and a unit
+            # load on a held patch a zero vector, which orthogonalise drops as dependent)
+            model.zero_dirichlet(vec)
     if r.recipe == "F":
         return _recipe_f(bf, K, M, loads, coords, constraints, say, timings)
 
     t = time.perf_counter()
     # Buckens frame: the rigid modes join the set so that orthogonalise takes them out of the frm.
     if r.eigen:
-        modes = eigenmodes(K, M, r.eigen, free=True, coords=coords, frame=bf.frame, constraints=constraints,
-                           rigid=not clamped, progress=say)
+        if bf.frame == "supported":
+            modes = eigenmodes(K, M, r.eigen, free=False, constraints=constraints, progress=say)
+        else:
+            modes = eigenmodes(K, M, r.eigen, free=True, coords=coords, frame=bf.frame, constraints=constraints,
+                               rigid=free, progress=say)
     else:
-        modes = rigid_body_modes(M, coords, K=K) if not clamped else None
+        modes = rigid_body_modes(M, coords, K=K) if free else None
     timings["eigen"] = time.perf_counter() - t
     selected: list[Dropped] = []
     if r.select is not None:
         t = time.perf_counter()
-        modes, selected = _select_by_participation(bf, model, M, modes, say)
+        modes, selected = _select_by_participation(bf, model, M0, modes, say)
         timings["selection"] = time.perf_counter() - t
     md = None
     if r.modal_derivatives:
         t = time.perf_counter()
         md = _modal_derivative_modes(model, K, M, modes.of_kind("eigen").subset(range(r.modal_derivatives)),
-                                     coords, constraints, clamped, say)
+                                     coords, constraints, not free, say)
         timings["modal_derivatives"] = time.perf_counter() - t
     dropped: list[Dropped] = list(selected)
     t = time.perf_counter()
@@ -178,7 +217,7 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings) -> tuple[ModeSet, list[Dr
         if r.omega0 == "half-first":
             first = float(modes.of_kind("eigen").frequencies_hz[0])
         known = modes.of_kind("eigen").frequencies_hz if modes is not None and "eigen" in modes.kinds else None
-        frm = frequency_response_modes(K, M, loads, free=not clamped, omega0=r.omega0, first_hz=first,
+        frm = frequency_response_modes(K, M, loads, free=free, omega0=r.omega0, first_hz=first,
                                        coords=coords, constraints=constraints, eigen_hz=known, progress=say)
         modes = frm if modes is None else modes.concat(frm)
         timings["frm"] = time.perf_counter() - t
@@ -259,21 +298,29 @@ def _select_by_participation(bf: BodyFile, model, M, modes: ModeSet, say) -> tup
     return ModeSet(kept.vectors, kept.kinds, kept.frequencies_hz, kept.generators, kept.normalisation, prov), dropped
 
 
-def _modal_derivative_modes(model, K, M, basis, coords, constraints, clamped, say) -> ModeSet:
-    """θ_ij of the basis eigenmodes (reduction.modal_derivatives): inertia relief (Buckens) or the frame's Cᵀθ = 0."""
+def _modal_derivative_modes(model, K, M, basis, coords, constraints, held, say) -> ModeSet:
+    """θ_ij of the basis eigenmodes (reduction.modal_derivatives): inertia relief (Buckens), or held by the
+    frame's Cᵀθ = 0 and the supports (their Dirichlet DOFs: the force there goes into the supports)."""
     from reduction.modal_derivatives import modal_derivatives
     from reference.svk_expansion import QuadraticForce
 
-    return modal_derivatives(K, M, basis, QuadraticForce(model.eb), free=not clamped, coords=coords,
-                             constraints=constraints if clamped else (), progress=say)
+    qf = QuadraticForce(model.eb)
+
+    def force(a, b):
+        p = qf(a, b)
+        model.zero_dirichlet(p)
+        return p
+
+    return modal_derivatives(K, M, basis, force, free=not held, coords=coords,
+                             constraints=constraints if held else (), progress=say)
 
 
 def _recipe_f(bf, K, M, loads, coords, constraints, say, timings):
     """The paper's model F (reduction.recipe_f): eigen, frm, orthogonalise and deselection in one call.
 
     A clamped frame is the recipe's supported body with the frame interface's six Bᵀφ = 0 rows
-    (the same modes as eigenmodes(frame="clamped")); the Buckens frame its free body, rigid modes
-    orthogonalised against first and then left out.
+    (the same modes as eigenmodes(frame="clamped")), a supported frame the body held by its supports;
+    the Buckens frame its free body, rigid modes orthogonalised against first and then left out.
     """
     from reduction.recipe_f import recipe_f
 
@@ -283,7 +330,7 @@ def _recipe_f(bf, K, M, loads, coords, constraints, say, timings):
     kwargs = {} if factor is None else {"omega_max_factor": factor}
     if r.min_contribution is not None:
         kwargs["min_contribution"] = r.min_contribution
-    res = recipe_f(K, M, loads, r.omega_a_hz, free=bf.frame != "clamped", coords=coords, constraints=constraints,
+    res = recipe_f(K, M, loads, r.omega_a_hz, free=bf.frame == "buckens", coords=coords, constraints=constraints,
                    omega0=r.omega0, rigid=False, progress=say, **kwargs)
     timings["recipe_f"] = time.perf_counter() - t
     modes = res.modes
@@ -381,7 +428,8 @@ def _assemble(bf: BodyFile, model, modes: ModeSet, inv, damping, dropped, comm, 
     mh, hashed = mesh_hash(bf.case.mesh)          # the key the scene plan gives the mesh (scenes/plan.py)
     cell_type = dfx.cell_name(eb.mesh)
     at["/"] = {"schema": SCHEMA, "title": bf.title, "body_file": os.path.abspath(bf.source), "frame": bf.frame,
-               "frame_interface": bf.frame_interface or "", "normalisation": modes.normalisation,
+               "frame_interface": bf.frame_interface or "", "supports": "; ".join(support_labels(bf)),
+               "normalisation": modes.normalisation,
                "dof_ordering": DOF_ORDERING, "n_nodes": int(eb.n_dofs // 3), "n_dofs": int(eb.n_dofs),
                "n_modes": int(m), "element_degree": int(bf.case.degree), "cell_type": cell_type,
                "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
@@ -432,7 +480,7 @@ def _geometric_stiffness(bf, model, modes, ds, at, say):
         cases.extend(interface_loads(model, [name])[:k])
     cases.extend(inertia_loads())
     say(f"unit geometric stiffness: {len(cases)} load cases")
-    mats = unit_geometric_stiffness(model, cases, free=bf.frame != "clamped", progress=say)
+    mats = unit_geometric_stiffness(model, cases, free=bf.frame == "buckens", progress=say)
     for case in cases:
         A = mats[case.name]
         ds[f"/geometric_stiffness/{case.name}"] = modes.project(A)
@@ -441,5 +489,7 @@ def _geometric_stiffness(bf, model, modes, ds, at, say):
             "component": -1 if case.component is None else int(case.component),
             "a0": np.asarray(case.a0, dtype=float), "A": np.asarray(case.A, dtype=float).reshape(-1)}
         A.destroy()
-    at["/geometric_stiffness"] = {"support": "inertia_relief" if bf.frame != "clamped" else "clamped frame interface",
+    support = {"buckens": "inertia_relief", "clamped": "clamped frame interface",
+               "supported": "the body file's supports"}[bf.frame]
+    at["/geometric_stiffness"] = {"support": support,
                                   "meaning": "Phi^T Kgeo_j Phi per unit load L_j: K_geo,r(t) = sum_j L_j(t) * dataset_j"}

@@ -145,7 +145,7 @@ def modal_info(path: str) -> dict:
     return {
         "file": path,
         "schema": root["schema"],
-        "body": {k: root.get(k) for k in ("title", "body_file", "frame", "frame_interface", "cell_type",
+        "body": {k: root.get(k) for k in ("title", "body_file", "frame", "frame_interface", "supports", "cell_type",
                                           "element_degree", "n_nodes", "n_dofs", "normalisation", "created")},
         "mass_kg": float(data["/invariants/mass"]),
         "centre_of_mass_m": np.asarray(data["/invariants/centre_of_mass"]).tolist(),
@@ -168,6 +168,7 @@ def format_modal_info(info: dict) -> str:
     """modal_info's dict as readable lines: body, modes, interfaces, datasets, provenance."""
     b = info["body"]
     frame = b["frame"] + (f" at {b['frame_interface']}" if b.get("frame_interface") else "")
+    frame += f" ({b['supports']})" if b.get("supports") else ""
     lines = [f"{info['file']}: {info['schema']}, '{b['title']}' ({b['body_file']})",
              f"body: {b['n_nodes']} nodes, {b['n_dofs']} DOFs, {b['cell_type']} degree {b['element_degree']}, "
              f"{frame} frame, modes {b['normalisation']}-normalised",

@@ -86,6 +86,7 @@ def run(args) -> int:
         con.json(s)
         return 0
     frame = s["frame"] + (f" at {s['frame_interface']}" if s["frame_interface"] else "")
+    frame += f" ({'; '.join(s['supports'])})" if s["supports"] else ""
     con.out(f"{bf.source}: {s['n_dofs']} DOFs, {frame} frame, {s['n_modes']} modes on {comm.size} rank(s)")
     for line in s["recipe_steps"]:
         con.out(f"  {line}")
@@ -100,8 +101,8 @@ def run(args) -> int:
     con.out(f"mass {s['mass_kg']:.6g} kg; frame coupling (cosines) translational {fc['translational']:.1e}, "
             f"rotational {fc['rotational']:.1e}")
     con.out(f"modal data: {out}" + (f"; Exudyn: {args.exudyn}" if args.exudyn else ""))
-    if args.exudyn and s["frame"] == "clamped":
-        con.out("note: clamped-frame modes: Exudyn's gravity load leaves out the moment of the deformation "
+    if args.exudyn and s["frame"] != "buckens":
+        con.out(f"note: {s['frame']}-frame modes: Exudyn's gravity load leaves out the moment of the deformation "
                 "(Φ_tᵀMΨ ≠ 0); docs/exudyn.md's recipe adds it")
     con.out("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in red.timings.items()) + f"; wall {s['wall_s']:.2f} s"
             + f" (of it form compilation, JIT: {s['jit']['seconds']:.2f} s for {s['jit']['forms']} forms)")

@@ -30,7 +30,7 @@ area weights, as MarkerSuperElementRigid takes them), ``interfacePoint_<name>``
 (the interface's reference point in the body frame, where nomo puts the
 joint: MarkerSuperElementRigid's own point is Σ w_k xRef_k, so its
 ``offset`` is the difference, 0 when the point is the patch centroid),
-``nomoFrame`` ("buckens" or "clamped") and ``nomoSchema``.
+``nomoFrame`` ("buckens", "clamped" or "supported") and ``nomoSchema``.
 
 Two things the file cannot say and docs/exudyn.md's recipe does: the other
 joint marker belongs at the interface point (an initial joint gap is closed

@@ -52,6 +52,7 @@ type = "supported"
 [modes]
 eigen = 4
 frm = ["top"]
+modal_derivatives = 2
 [options]
 mode_shapes = true
 """
@@ -90,12 +91,14 @@ def test_reduced_plate_has_the_frequencies_of_nomo_modes_with_the_same_supports(
     eb = elastic_body(read_msh(plate_msh, MPI.COMM_SELF), degree=2)
     bound = eig_bound(omega_max_sq(assemble_stiffness(eb), assemble_mass(eb)), (2 * math.pi * f_modes) ** 2)
     assert f_red.size == 4 and np.all(np.abs(f_red / f_modes - 1) <= bound), (f_red, f_modes, bound)
-    assert sum(f["kind"] == "frm" for f in red["frequencies_hz"]) >= 1      # the frm of the top's loads join
+    kinds = [f["kind"] for f in red["frequencies_hz"]]
+    assert "frm" in kinds and "modal_derivative" in kinds      # the frm of the top's loads and θ_ij join
     with h5py.File(tmp_path / "plate.h5", "r") as h:
         assert h.attrs["frame"] == "supported" and h.attrs["supports"] == "curve edges: uy; point c0: ux,uz; point c1: uz"
         X, Phi = h["mesh/node_coordinates"][()], h["modes/shapes"][()]
         mass, nodal_mass = float(h["invariants/mass"][()]), h["invariants/nodal_mass_matrix"][()]
-    # every mode holds uy = 0 at every node of the bottom face's edges (the Dirichlet rows: exactly)
+    # every mode holds uy = 0 at every node of the bottom face's edges (the Dirichlet rows: exactly), the frm
+    # and modal derivatives too, whose loads there go into the supports (not zeroed: θ_ij is largest there)
     edge = (np.abs(X[:, 1]) < 1e-12) & ((np.minimum(X[:, 0], A - X[:, 0]) < 1e-12)
                                         | (np.minimum(X[:, 2], A - X[:, 2]) < 1e-12))
     assert edge.sum() == 4 * 2 * N

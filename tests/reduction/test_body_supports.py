@@ -109,6 +109,31 @@ def test_reduced_plate_has_the_frequencies_of_nomo_modes_with_the_same_supports(
     assert np.abs(nodal_mass - mass * np.eye(3)).max() <= gamma(X.size) * mass
 
 
+@pytest.mark.mpi
+@pytest.mark.roundoff
+def test_supported_plate_reduces_alike_on_two_ranks(plate_msh, tmp_path):
+    """The supports are found rank by rank (owned and ghost DOFs) and the unsupported M assembled on each part:
+    the same frequencies (within eig_bound twice, as above) and the same whole-body invariants."""
+    from reference.body_mesh import read_msh
+    from reference.elasticity import assemble_mass, assemble_stiffness, elastic_body
+    from tests.reduction.scales import omega_max_sq
+
+    (tmp_path / "plate.toml").write_text(PLATE.format(msh=plate_msh))
+    one = run_nomo_json(["reduce", tmp_path / "plate.toml", "-o", tmp_path / "one.h5", "--quiet"])
+    two = run_nomo_json(["reduce", tmp_path / "plate.toml", "-o", tmp_path / "two.h5", "--quiet"], ranks=2)
+    assert two["ranks"] == 2 and two["n_dofs"] == one["n_dofs"]
+    f1 = np.array([f["frequency_hz"] for f in one["frequencies_hz"] if f["kind"] == "eigen"])
+    f2 = np.array([f["frequency_hz"] for f in two["frequencies_hz"] if f["kind"] == "eigen"])
+    eb = elastic_body(read_msh(plate_msh, MPI.COMM_SELF), degree=2)
+    bound = 2 * eig_bound(omega_max_sq(assemble_stiffness(eb), assemble_mass(eb)), (2 * math.pi * f1) ** 2)
+    assert np.all(np.abs(f2 / f1 - 1) <= bound), (np.abs(f2 / f1 - 1), bound)
+    with h5py.File(tmp_path / "one.h5", "r") as a, h5py.File(tmp_path / "two.h5", "r") as b:
+        m = float(a["invariants/mass"][()])
+        # sums of n_dofs products in another order: γ_n of the mass each
+        assert np.abs(a["invariants/nodal_mass_matrix"][()] - b["invariants/nodal_mass_matrix"][()]).max() \
+            <= 2 * gamma(one["n_dofs"]) * m
+
+
 BAR = """title = "bar held at its root"
 [mesh]
 builder = "bar"

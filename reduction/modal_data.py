@@ -63,6 +63,9 @@ OPTIONAL: dict[str, tuple] = {
     "/second_order/k2": ("m", "m", "m"),
     "/second_order/k3": ("m", "m", "m", "m"),
 }
+# Optional too: the cells' corner nodes (indices into /mesh/node_coordinates, VTK order;
+# reference/cell_nodes.py) for field output, (c, 4) tetrahedra or (c, 8) hexahedra (checked by _check_cells).
+CELLS = "/mesh/cells"
 # Per interface <name>: Bᵀφ of every mode and the patch nodes (indices into /mesh/node_coordinates).
 INTERFACE_DATASETS: dict[str, tuple] = {"motion": (6, "m"), "nodes": ("k",), "weights": ("k",)}
 # Per unit load case <case> of /geometric_stiffness: Φᵀ K̂_geo Φ.
@@ -282,6 +285,8 @@ def validate(data: ModalData, source: str = "modal data") -> None:
              "n": data.datasets["/mesh/node_coordinates"].shape[0]}
     if "/stress_modes/cell_centres" in data.datasets:
         sizes["c"] = data.datasets["/stress_modes/cell_centres"].shape[0]
+    if CELLS in data.datasets:
+        _check_cells(source, data.datasets[CELLS], sizes)
     for p, shape in {**REQUIRED, **{k: v for k, v in OPTIONAL.items() if k in data.datasets}}.items():
         _check_shape(source, p, data.datasets[p], shape, sizes)
     for name in data.interfaces:
@@ -298,6 +303,20 @@ def validate(data: ModalData, source: str = "modal data") -> None:
     if int(root["n_modes"]) != sizes["m"] or int(root["n_nodes"]) != sizes["n"]:
         raise InputError(f"{source}: root attributes say {root['n_modes']} modes and {root['n_nodes']} nodes, the "
                          f"datasets hold {sizes['m']} and {sizes['n']}: the file is inconsistent")
+
+
+def _check_cells(source, cells, sizes) -> None:
+    """/mesh/cells: 4 or 8 corners per cell, as many cells as the stress modes', node indices in range."""
+    shape = np.shape(cells)
+    if len(shape) != 2 or shape[1] not in (4, 8):
+        raise InputError(f"{source}: dataset /mesh/cells has shape {shape}; the schema needs (c, 4) tetrahedra "
+                         "or (c, 8) hexahedra")
+    if sizes.setdefault("c", shape[0]) != shape[0]:
+        raise InputError(f"{source}: dataset /mesh/cells has {shape[0]} cells, /stress_modes/cell_centres "
+                         f"{sizes['c']}: the file is inconsistent")
+    if shape[0] and (np.min(cells) < 0 or np.max(cells) >= sizes["n"]):
+        raise InputError(f"{source}: dataset /mesh/cells names nodes {int(np.min(cells))} to {int(np.max(cells))}, "
+                         f"outside the {sizes['n']} nodes of /mesh/node_coordinates: the file is inconsistent")
 
 
 def _check_shape(source, path, arr, shape, sizes) -> None:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from petsc4py import PETSc
 
+from core.console import Meter, MeterLine
 from core.errors import ConvergenceError
 from reference.analyses.transient.options import Settings, parse_options
 from reference.analyses.transient.recorder import Recorder
@@ -43,6 +44,7 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
     recorder.start(stepper.u, stepper.v)
     every = max(1, int(round(s.n_steps / 20)))
     given = u0 is not None or v0 is not None
+    meter = Meter(s.n_steps, "steps")
     for n in range(s.n_steps):
         try:
             iterations = stepper.advance(n)
@@ -58,7 +60,8 @@ def integrate(model: ReferenceModel, s: Settings, u0: PETSc.Vec | None = None, v
         stepper.accept()
         if (n + 1) % every == 0 or n + 1 == s.n_steps:
             extra_msg = f", Newton {iterations} it, {stepper.factorizations} factorisations" if s.nonlinear else ""
-            say(f"time {stepper.times[n + 1]:.4g}/{s.t_end:.4g} s, step {n + 1}/{s.n_steps}{extra_msg}")
+            say(MeterLine(f"{meter.line(n + 1, 'transient')}; time {stepper.times[n + 1]:.4g}/{s.t_end:.4g} s"
+                          f"{extra_msg}"))
     for w in recorder.warnings:
         say("warning: " + w)
     result = recorder.result(stepper, given=given)

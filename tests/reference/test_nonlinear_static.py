@@ -190,7 +190,11 @@ def test_small_loads_approach_the_linear_solution(tmp_path):
     same matrix to the same load, so their errors largely cancel in the ratio
     (seen: far below 1e-6), but that is not a bound.
     """
-    lin = run_nomo_json(["reference", CASE, "-o", tmp_path / "lin.h5", "--set", 'analysis.type="linear_static"'])
+    # the same case as linear_static (which takes no [analysis] options: the elastica's steps go)
+    text = open(CASE).read()
+    linear_case = tmp_path / "elastica_linear.toml"
+    linear_case.write_text(text[:text.index("[analysis]")] + '[analysis]\ntype = "linear_static"\n')
+    lin = run_nomo_json(["reference", linear_case, "-o", tmp_path / "lin.h5"])
     w_lin_unit = lin["interfaces"]["tip"]["u"][1] / P_CASE          # m/N
     deviation = {}
     for alpha in (0.1, 0.02):

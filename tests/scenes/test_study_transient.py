@@ -213,7 +213,10 @@ def test_bad_transient_study_files_are_named_before_any_work(tmp_path, edit, mes
 
 
 def test_a_study_mixing_static_and_transient_cases_is_refused(tmp_path):
-    path = _files(tmp_path, study=STUDY.replace('cases = ["tipload.toml"]', 'cases = ["tipload.toml", "static.toml"]'))
+    # without [reference] set: analysis.nonlinear on a linear_static case is an error of its own (linear_static
+    # takes no options), which would be reported first
+    path = _files(tmp_path, study=STUDY.replace('cases = ["tipload.toml"]', 'cases = ["tipload.toml", "static.toml"]')
+                  .replace('set = { "analysis.nonlinear" = true }\n', ''))
     (tmp_path / "static.toml").write_text(CASE.split("[analysis]")[0] + '[analysis]\ntype = "linear_static"\n')
     with pytest.raises(InputError, match="mixes transient"):
         load_study(path)

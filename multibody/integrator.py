@@ -1,4 +1,4 @@
-"""Lie-group generalised-α for the index-3 equations of a System, fixed step, modified Newton.
+"""Lie-group generalised-α for the index-3 equations of a System, fixed or error-controlled step, modified Newton.
 
 The method (Arnold & Brüls 2007; Brüls, Cardona & Arnold 2012) on the group
 R³ × SO(3) × Rᵐ of every body, with ρ∞ in [0, 1]:
@@ -35,6 +35,19 @@ Convergence: the correction of the configuration, c_x δẇ, per DOF divided
 by its scale (the largest body size for translations, 1 rad, the modal
 amplitude of a body-sized deformation: System._newton_scales), in the max
 norm, with the contraction estimate θ/(1 − θ) ‖δ‖ ≤ ``tol``.
+
+Error-controlled steps (``local_error_tol`` given; multibody/step_control.py):
+the local error of the configuration increment is estimated from the
+difference of the corrected increment and a second-order predictor,
+e = h² c_e (a_{n+1} − a_n) with c_e = β − γ/2 + 1/12 (the h³ term of the
+increment's Taylor expansion, a_n being the acceleration at
+t_n + (α_m − α_f) h; c_e = 1/12 for the trapezoidal rule ρ∞ = 1, as in
+Zienkiewicz & Xie's estimate for Newmark), scaled per DOF (step_control.
+error_scales) and measured in the max norm against the tolerance. A step
+with a scaled error above 1 is rejected; the next size is
+h · clip(0.9 e^(−1/3), 0.2, 2) between ``dt_min`` and ``dt_max``, grown
+only by 25 % or more (each change of h costs a factorisation), and cut so
+that equal steps land on the output times.
 """
 from __future__ import annotations
 
@@ -49,6 +62,7 @@ from multibody.events import locate
 from multibody.monitor import ValidityMonitor
 from multibody.result import Counters, SimulationResult
 from multibody.state import State
+from multibody.step_control import StepController
 
 # Contraction of a fresh matrix's iteration above which it is rebuilt at the current iterate (full Newton).
 FULL_NEWTON_CONTRACTION = 0.25
@@ -64,7 +78,7 @@ def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float, f
 
 
 class GeneralizedAlpha:
-    """Fixed-step integrator of a System (see the module docstring).
+    """Integrator of a System (see the module docstring).
 
     dt (s); rho_inf in [0, 1]; tol: Newton tolerance (relative to the scales above); max_iterations per
     attempt; refresh_contraction: a step whose contraction θ exceeds it refreshes the matrix for the next;
@@ -74,12 +88,18 @@ class GeneralizedAlpha:
     energy history (system.energy) at the output steps; max_initial_gap: the largest joint gap (m) of the
     initial configuration that is closed by projection (default 5 % of the largest body size; beyond it:
     InputError).
+
+    Error control (module docstring): local_error_tol (dimensionless, on the scaled local error of the
+    configuration; None: the fixed step dt) makes dt the first step and the step after every event;
+    dt_min, dt_max (s) bound the step (defaults dt/1000 and the output interval dt · output_every); the
+    outputs are then recorded every dt · output_every seconds, exactly on those times.
     """
 
     def __init__(self, system, dt: float, rho_inf: float = 0.9, *, tol: float = 1e-10, max_iterations: int = 8,
                  refresh_contraction: float = 0.02, max_halvings: int = 8, monitor="default",
                  outputs: dict | None = None,
-                 output_every: int = 1, record_energy: bool = False, max_initial_gap: float | None = None):
+                 output_every: int = 1, record_energy: bool = False, max_initial_gap: float | None = None,
+                 local_error_tol: float | None = None, dt_min: float | None = None, dt_max: float | None = None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise InputError(f"integrator: dt = {dt!r}: give a positive step in s (e.g. 1e-3)")
         if not (isinstance(rho_inf, (int, float)) and 0.0 <= rho_inf <= 1.0):
@@ -105,6 +125,10 @@ class GeneralizedAlpha:
         self.output_every = output_every
         self.record_energy = bool(record_energy)
         self.max_initial_gap = max_initial_gap
+        self.control = None
+        if local_error_tol is not None:
+            self.control = StepController(local_error_tol, self.dt, self.dt * output_every, dt_min, dt_max,
+                                          self.alpha_m, self.alpha_f, self.gamma, self.beta)
         self.counters = Counters()
         self._lu = None
         self._lu_h = None
@@ -138,7 +162,12 @@ class GeneralizedAlpha:
         self._t0, self._n = self.t, 0
         self.counters = Counters()
         self.events = []
+        self.phases = []
+        self._trial = False
+        self._open_phase()
         self.newton_constraint = 0.0
+        if self.control is not None:
+            self.control.start(sys, self.x)
         state = self.accepted_state()
         self._event_values = [float(e.function(self.t, state)) for e in sys.events]
 
@@ -284,15 +313,48 @@ class GeneralizedAlpha:
         self.t = self.t + h
         self._refresh = theta > self.refresh_contraction
         self.counters.steps += 1
+        if not self._trial:
+            self._record_size(h)
         return True
+
+    def _record_size(self, h: float) -> None:
+        c = self.counters
+        c.min_step, c.max_step = min(c.min_step, h), max(c.max_step, h)
+        self._phase_h = min(self._phase_h[0], h), max(self._phase_h[1], h)
+
+    def _open_phase(self) -> None:
+        self._phase = (self.t, self.counters.snapshot())
+        self._phase_h = (math.inf, 0.0)
+
+    def _close_phase(self, ended_by: str | None) -> None:
+        """Append the steps since the last event (or the start) to self.phases; start the next phase."""
+        t_start, before = self._phase
+        now = self.counters.snapshot()
+        d = {"start": t_start, "end": self.t, "ended_by": ended_by}
+        for k in ("steps", "error_rejections", "rejected_steps", "floor_steps", "newton_iterations",
+                  "factorizations"):
+            d[k] = now[k] - before[k]
+        d["min_step"] = self._phase_h[0] if math.isfinite(self._phase_h[0]) else None
+        d["max_step"] = self._phase_h[1] if self._phase_h[1] > 0 else None
+        self.phases.append(d)
+        self._open_phase()
 
     def _restore(self, prev) -> None:
         self.t, self.x, self.w, self.wd, self.a, self.lam = prev
         self._last = self._prev_last
 
     def accepted_state(self) -> State:
-        """A State of the current (last accepted) t, x, w, ẇ and λ; it shares the integrator's arrays."""
-        return State(self.system, self.t, self.x, self.w, self.wd, self.lam)
+        """A State of the current (last accepted) t, x, w, ẇ and λ; it shares the integrator's arrays.
+
+        One State per accepted step: the angle memory, the events, the monitor and the outputs read the same
+        kinematics (an accepted step, a restore or an event's action replaces the arrays, and so the State)."""
+        key = (self.t, id(self.x), id(self.w), id(self.wd), id(self.lam))
+        held = getattr(self, "_accepted", None)
+        if held is not None and held[0] == key and held[2] is self.system.active_joints:
+            return held[1]
+        st = State(self.system, self.t, self.x, self.w, self.wd, self.lam)
+        self._accepted = (key, st, self.system.active_joints)
+        return st
 
     # ================================================================ events
     def _check_events(self, values: list) -> tuple[list, bool]:
@@ -313,7 +375,12 @@ class GeneralizedAlpha:
 
             def f(tau, ev=ev):
                 self._restore(prev)
-                if not self._step(tau):
+                self._trial = True
+                try:
+                    ok = self._step(tau)
+                finally:
+                    self._trial = False
+                if not ok:
                     raise ConvergenceError(f"event '{ev.name}': the step of {tau:.3g} s from t = {prev[0]:.6g} s "
                                            "failed while locating it")
                 self.counters.event_trials += 1
@@ -330,6 +397,7 @@ class GeneralizedAlpha:
         ev = sys.events[i]
         state = self.accepted_state()
         self.events.append((self.t, ev.name))
+        self._close_phase(ev.name)
         stop = ev.terminal
         if ev.action is not None:
             stop = (ev.action(self.t, state, sys) == "stop") or stop
@@ -358,11 +426,13 @@ class GeneralizedAlpha:
         wall = time.perf_counter()
         self.initialize(t0)
         sys = self.system
-        n_steps = int(math.ceil((t_end - t0) / self.dt - 1e-9))
         rec = _Recorder(self)
         rec.record(self.accepted_state())
-        success, message = True, f"reached t = {t0 + n_steps * self.dt:.6g} s"
         monitor_every = self.monitor.every if self.monitor is not None else 0
+        if self.control is not None:
+            return self._run_controlled(t_end, t0, rec, progress, monitor_every, wall)
+        n_steps = int(math.ceil((t_end - t0) / self.dt - 1e-9))
+        success, message = True, f"reached t = {t0 + n_steps * self.dt:.6g} s"
         try:
             for n in range(1, n_steps + 1):
                 go_on = self.step()
@@ -378,6 +448,10 @@ class GeneralizedAlpha:
         except (ConvergenceError, NumericalError) as exc:
             success, message = False, str(exc)
             rec.record(self.accepted_state())
+        return self._finish(rec, success, message, wall)
+
+    def _finish(self, rec, success: bool, message: str, wall: float) -> SimulationResult:
+        self._close_phase(None)
         result = rec.result(success, message)
         result.wall_time = time.perf_counter() - wall
         if not success:
@@ -385,6 +459,91 @@ class GeneralizedAlpha:
             err.result = result            # the histories up to the failure
             raise err
         return result
+
+    # ================================================================ error-controlled run
+    def _run_controlled(self, t_end, t0, rec, progress, monitor_every, wall) -> SimulationResult:
+        """run() with error-controlled steps landing on the output times t0 + k · output_dt."""
+        sys = self.system
+        ctl = self.control
+        n_out = int(math.ceil((t_end - t0) / ctl.output_dt - 1e-9))
+        success, message = True, f"reached t = {t0 + n_out * ctl.output_dt:.6g} s"
+        h = ctl.dt0
+        n = 0
+        try:
+            for k in range(1, n_out + 1):
+                t_target = t0 + k * ctl.output_dt
+                go_on = True
+                while self.t < t_target - 1e-9 * ctl.output_dt:
+                    h = self._controlled_step(h, t_target)
+                    n += 1
+                    if sys._tracked_angles:
+                        sys.update_angle_memory(self.accepted_state())
+                    n_events = len(self.events)
+                    self._event_values, stop = self._check_events(self._event_values)
+                    if len(self.events) > n_events:
+                        h = min(h, ctl.dt0)          # restart after an event as at the start
+                    if monitor_every and n % monitor_every == 0:
+                        self.monitor.check(self.accepted_state(), sys)
+                    if stop:
+                        go_on = False
+                        break
+                rec.record(self.accepted_state())
+                if progress is not None:
+                    progress(self.t, k, n_out)
+                if not go_on:
+                    message = f"stopped by event '{self.events[-1][1]}' at t = {self.t:.6g} s"
+                    break
+        except (ConvergenceError, NumericalError) as exc:
+            success, message = False, str(exc)
+            rec.record(self.accepted_state())
+        return self._finish(rec, success, message, wall)
+
+    def _tangential(self, da: np.ndarray) -> np.ndarray:
+        """da without its constraint-force part M̃⁻¹Gᵀμ: the δ with G δ = 0 of [M̃ Gᵀ; G 0][δ; μ] = [M̃ da; 0]
+        (the factorised iteration matrix of the step; step_control's module docstring)."""
+        nw = self.system.n_w
+        if not self.system.n_c:
+            return da
+        rhs = np.zeros(self._S.shape[0])
+        rhs[:nw] = self._S[:nw, :nw] @ da
+        sol, _ = lapack.dgetrs(self._lu, self._piv, rhs)
+        return sol[:nw]
+
+    def _controlled_step(self, h_want: float, t_target: float) -> float:
+        """One accepted step towards t_target (rejecting as needed); the wanted size of the next step."""
+        ctl = self.control
+        c = self.counters
+        h = ctl.fit(h_want, t_target - self.t)
+        halvings = 0
+        while True:
+            self._trial = True          # sizes recorded on acceptance only
+            try:
+                ok = self._step(h)
+            finally:
+                self._trial = False
+            if not ok:
+                c.rejected_steps += 1
+                halvings += 1
+                if halvings > self.max_halvings or h <= ctl.dt_min * (1 + 1e-9):
+                    raise ConvergenceError(
+                        f"t = {self.t:.6g} s: Newton did not converge at h = {h:.3g} s (step halved "
+                        f"{halvings - 1} times, floor dt_min = {ctl.dt_min:g} s, tol {self.tol:g}); lower dt_min, "
+                        "check for a singular configuration or a force element without its jacobian")
+                h = ctl.fit(max(ctl.dt_min, 0.5 * h), t_target - self.t)
+                continue
+            err = ctl.error(h, self._tangential(self.a - self._prev[4]))
+            if err <= 1.0:
+                break
+            if h <= ctl.dt_min * (1 + 1e-9):
+                c.floor_steps += 1          # the tolerance is not met at the floor: go on, and say so
+                break
+            self._restore(self._prev)
+            c.steps -= 1
+            c.error_rejections += 1
+            h = ctl.fit(max(ctl.dt_min, h * ctl.factor(err)), t_target - self.t)
+        self._record_size(h)
+        ctl.observe(self.x)
+        return ctl.next_size(h, err)
 
     def step(self) -> bool:
         """Advance one step of dt on the grid t0 + n dt (after initialize or run).
@@ -466,4 +625,5 @@ class _Recorder:
             max_velocity_constraint=self.max_gw, newton_constraint=integ.newton_constraint,
             initial_gap=integ.initial_gap, events=list(integ.events),
             warnings=list(mon.findings) if mon is not None else [],
-            monitor_maxima=dict(mon.maxima) if mon is not None else {}, layout=layout)
+            monitor_maxima=dict(mon.maxima) if mon is not None else {}, layout=layout, phases=list(integ.phases),
+            local_error_tol=None if integ.control is None else integ.control.tol)

@@ -1,6 +1,7 @@
 """The result of a run: histories at the output steps, counters, constraint drift, events, warnings."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,14 +14,26 @@ class Counters:
     steps: int = 0                    # accepted steps (event sub-steps included)
     newton_iterations: int = 0        # linear solves with the iteration matrix
     rejected_steps: int = 0           # steps whose Newton iteration failed with a fresh matrix (halved)
+    error_rejections: int = 0         # error control: steps rejected for a local error above the tolerance
+    floor_steps: int = 0              # error control: steps taken at dt_min with the error above the tolerance
     residual_evaluations: int = 0     # nfev
     jacobian_evaluations: int = 0     # njev: iteration matrices assembled
     factorizations: int = 0           # nlu
     event_trials: int = 0             # re-taken steps while locating events
 
+    min_step: float = math.inf        # smallest and largest accepted step (s; event sub-steps included)
+    max_step: float = 0.0
+
     def as_dict(self) -> dict:
-        """The counters as {name: int}."""
-        return dict(self.__dict__)
+        """The counters as {name: value} (min_step None before any step)."""
+        d = dict(self.__dict__)
+        if not math.isfinite(d["min_step"]):
+            d["min_step"] = None
+        return d
+
+    def snapshot(self) -> dict:
+        """The integer counters now (to difference over a phase)."""
+        return {k: v for k, v in self.__dict__.items() if isinstance(v, int)}
 
 
 @dataclass
@@ -55,6 +68,10 @@ class SimulationResult:
     monitor_maxima: dict = field(default_factory=dict)
     wall_time: float = 0.0
     layout: dict = field(default_factory=dict, repr=False)
+    # the runs between events: [{"start": s, "end": s, "ended_by": event name or None, "steps": ...,
+    # "error_rejections": ..., "rejected_steps": ..., "newton_iterations": ..., "min_step": s, "max_step": s}]
+    phases: list = field(default_factory=list)
+    local_error_tol: float | None = None
 
     @property
     def ms_per_step(self) -> float:
@@ -70,7 +87,10 @@ class SimulationResult:
     def summary(self) -> str:
         """One line: steps, Newton iterations, evaluations, factorizations, rejections, constraint drift, ms/step."""
         c = self.counters
-        return (f"{c.steps} steps of {self.dt:g} s (rho_inf {self.rho_inf:g}), {c.newton_iterations} Newton "
+        steps = (f"{c.steps} steps of {self.dt:g} s" if self.local_error_tol is None else
+                 f"{c.steps} steps of {c.min_step:.3g}..{c.max_step:.3g} s (local error tol "
+                 f"{self.local_error_tol:g}, {c.error_rejections} rejected for the error)")
+        return (f"{steps} (rho_inf {self.rho_inf:g}), {c.newton_iterations} Newton "
                 f"iterations, {c.residual_evaluations} residuals, {c.jacobian_evaluations} iteration matrices, "
                 f"{c.factorizations} factorizations, {c.rejected_steps} rejected; max |g| {self.max_constraint:.3g}, "
                 f"max |Gw| {self.max_velocity_constraint:.3g}; {self.ms_per_step:.3f} ms/step")

@@ -8,9 +8,12 @@ stay valid while the state is current (a force element must not keep them);
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -150,25 +153,46 @@ class State:
         m1, m2, F1, F2 = self._joint_cache[key]
         return m1.position, F1, m2.position, F2
 
+    # angle, rate and axis Jacobian of a joint are read by several force elements and events per evaluation
+    # (a hinge's spring, friction, latch and two cable loops): each is computed once per state (the cache is
+    # cleared with the kinematics)
     def joint_angle(self, joint) -> float:
         """Rotation (rad) of a revolute joint's side 2 about its axis, continuous over the run (not wrapped)."""
+        key = ("angle", id(joint))
+        hit = self._joint_cache.get(key)
+        if hit is not None:
+            return hit
         _, F1, _, F2 = self.joint_frames(joint)
-        phi = np.arctan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0])
+        phi = math.atan2(F1[:, 1] @ F2[:, 0], F1[:, 0] @ F2[:, 0])
         ref = self.system.angle_memory.get(id(joint))
         if ref is None:
             self.system.track_angle(joint, phi)
         else:
-            phi += 2.0 * np.pi * np.round((ref - phi) / (2.0 * np.pi))
-        return float(phi)
+            phi += _TWO_PI * round((ref - phi) / _TWO_PI)
+        phi = float(phi)
+        self._joint_cache[key] = phi
+        return phi
 
     def joint_angle_rate(self, joint) -> float:
         """d/dt of joint_angle (rad/s): z₁·(ω₂ − ω₁), inertial angular velocities of the markers."""
+        key = ("rate", id(joint))
+        hit = self._joint_cache.get(key)
+        if hit is not None:
+            return hit
         m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
         _, F1, _, _ = self.joint_frames(joint)
-        return float(F1[:, 2] @ (m2.angular_velocity - m1.angular_velocity))
+        rate = float(F1[:, 2] @ (m2.angular_velocity - m1.angular_velocity))
+        self._joint_cache[key] = rate
+        return rate
 
     def joint_axis_jacobian(self, joint):
-        """[(columns, row)] for side 1 and 2 with d(angle) = Σ row·δw[columns] (z₁ᵀ(Jr₂ δw₂ − Jr₁ δw₁))."""
+        """[(columns, row)] for side 1 and 2 with d(angle) = Σ row·δw[columns] (z₁ᵀ(Jr₂ δw₂ − Jr₁ δw₁)).
+
+        The arrays are shared by the callers of this state: read them, do not modify them."""
+        key = ("axis", id(joint))
+        hit = self._joint_cache.get(key)
+        if hit is not None:
+            return hit
         m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
         _, F1, _, _ = self.joint_frames(joint)
         z = F1[:, 2]
@@ -177,4 +201,5 @@ class State:
             out.append((m1.columns, -(z @ m1.Jr)))
         if m2.Jr is not None:
             out.append((m2.columns, z @ m2.Jr))
+        self._joint_cache[key] = out
         return out

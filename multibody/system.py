@@ -482,34 +482,61 @@ class System:
     def interface_loads(self, state: State, coeffs=None) -> dict:
         """{body name: {interface: (6,) F, M body frame}} from joint reactions and force elements' marker_loads."""
         coeffs = self._last_coeffs if coeffs is None else coeffs
-        reac = self._reactions_from(coeffs, state.lam)
-        out: dict = {}
-        rot: dict = {}
-
-        def add(mk, F, M):
-            if mk.body is None:
-                return
-            iface = mk.body.markers[mk.name].interface
-            if iface is None:
-                return
-            A = rot.get(id(mk.body))
-            if A is None:
-                A = rot[id(mk.body)] = state.body(mk.body).A
-            d = out.setdefault(mk.body.name, {})
-            load = d.setdefault(iface, np.zeros(6))
-            load[0:3] += A.T @ F
-            load[3:6] += A.T @ M
-
-        for j in self.active_joints:
-            F1, M1, F2, M2 = reac[j.name]
-            add(j.marker1, F1, M1)
-            add(j.marker2, F2, M2)
+        lam = state.lam
+        acc: dict = {}                    # (body name, interface) -> (6,) inertial F, M: rotated once per body
+        for bt, c1, c2 in coeffs:
+            L = lam[bt.rows]                                      # (k, ne)
+            for c, keys in ((c1, self._batch_interfaces(bt, 1)), (c2, self._batch_interfaces(bt, 2))):
+                if not any(keys):
+                    continue
+                r = np.einsum("kei,ke->ki", c, L)                  # minus the reactions (k, 6)
+                for i, key in enumerate(keys):
+                    if key is not None:
+                        v = acc.get(key)
+                        if v is None:
+                            acc[key] = -r[i]
+                        else:
+                            v -= r[i]
         for f in self.forces:
             ml = getattr(f, "marker_loads", None)
             if ml is not None:
                 for mk, F, M in ml(state.t, state):
-                    add(mk, F, M)
+                    key = self._interface_key(mk)
+                    if key is None:
+                        continue
+                    v = acc.get(key)
+                    if v is None:
+                        v = acc[key] = np.zeros(6)
+                    v[0:3] += F
+                    v[3:6] += M
+        out: dict = {}
+        rot: dict = {}
+        for (bname, iface), v in acc.items():
+            A = rot.get(bname)
+            if A is None:
+                A = rot[bname] = state.body(bname).A
+            out.setdefault(bname, {})[iface] = (v.reshape(2, 3) @ A).reshape(6)       # Aᵀ F, Aᵀ M
         return out
+
+    def _interface_key(self, mk):
+        """(body name, interface) of a marker on an interface, or None (the ground, a plain marker)."""
+        if mk.body is None:
+            return None
+        cache = self.__dict__.setdefault("_iface_keys", {})
+        k = (id(mk.body), mk.name)
+        if k not in cache:
+            iface = mk.body.markers[mk.name].interface
+            cache[k] = None if iface is None else (mk.body.name, iface)
+        return cache[k]
+
+    def _batch_interfaces(self, bt, side: int) -> list:
+        """The interface keys of side 1 or 2 of a joint batch's joints (cached on the batch)."""
+        attr = f"_ifaces{side}"
+        keys = getattr(bt, attr, None)
+        if keys is None:
+            keys = [self._interface_key(getattr(j, f"marker{side}")) for j in bt.joints]
+            setattr(bt, attr, keys)
+        return keys
 
     def inertia_loads(self, body, state: State):
         """(a₀, α, ω) body frame of a body: a₀ = Aᵀ(v̇ − g), α = ω̇, ω."""

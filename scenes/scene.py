@@ -35,7 +35,7 @@ DEFAULT_MODES = "default"       # the body file's [modes] as written
 
 TOP_KEYS = ("scene", "output", "solver", "ground", "bodies", "mode_sets", "joints", "forces",
             "variants")
-SOLVER_KEYS = ("dt", "rho_inf", "tol")
+SOLVER_KEYS = ("dt", "rho_inf", "tol", "local_error_tol", "dt_min", "dt_max")
 SCENE_KEYS = ("title", "t_end", "effects", "gravity")
 OUTPUT_KEYS = ("dt", "quantities", "markers")
 RIGID_KEYS = ("kind", "mass", "com", "inertia", "markers", "position", "orientation")
@@ -157,7 +157,7 @@ class Scene:
     forces: tuple[Force, ...]
     variants: dict
     text: str = field(default="", repr=False)
-    solver: dict = field(default_factory=dict)     # dt (s), rho_inf, tol: the integrator's fixed step
+    solver: dict = field(default_factory=dict)     # dt (s), rho_inf, tol, local_error_tol, dt_min, dt_max
     ground_markers: dict = field(default_factory=dict)   # name -> (x, y, z) m, inertial
 
     def with_variant(self, name: str | None) -> "Scene":
@@ -344,7 +344,8 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "", body_overrides
 
 
 def _solver(src, t, output, t_end) -> dict:
-    """[solver]: the integrator's fixed step dt (default: output.dt), ρ∞ (0.9) and Newton tolerance (1e-8)."""
+    """[solver]: the integrator's step dt (default: output.dt), ρ∞ (0.9), Newton tolerance (1e-8) and, for
+    error-controlled steps, local_error_tol with the floor dt_min (dt/1000) and ceiling dt_max (output.dt)."""
     _known(src, t, SOLVER_KEYS, "[solver]")
     dt = _number(src, "solver.dt", t.get("dt", output["dt"]), positive=True)
     if dt > output["dt"] * (1 + 1e-9):
@@ -359,7 +360,30 @@ def _solver(src, t, output, t_end) -> dict:
         raise InputError(f"{src}: solver.rho_inf = {rho}: must lie in [0, 1] (1: no numerical damping, 0.9: "
                          "mild damping of unresolved modes)")
     tol = _number(src, "solver.tol", t.get("tol", 1e-8), positive=True)
-    return {"dt": dt, "rho_inf": rho, "tol": tol, "output_every": int(round(ratio))}
+    out = {"dt": dt, "rho_inf": rho, "tol": tol, "output_every": int(round(ratio)),
+           "local_error_tol": None, "dt_min": None, "dt_max": None}
+    if "local_error_tol" not in t:
+        for key in ("dt_min", "dt_max"):
+            if key in t:
+                raise InputError(f"{src}: solver.{key} is given without solver.local_error_tol: the step is "
+                                 "fixed at solver.dt; add local_error_tol (e.g. 1e-4) for error-controlled steps "
+                                 f"or remove {key}")
+        return out
+    # error-controlled steps (multibody/step_control.py): dt is the first step, the outputs land on output.dt
+    let = _number(src, "solver.local_error_tol", t["local_error_tol"], positive=True)
+    if not let < 1.0:
+        raise InputError(f"{src}: solver.local_error_tol = {let}: the scaled local error tolerance must be below 1 "
+                         "(e.g. 1e-4; smaller is more accurate and takes more steps)")
+    dt_max = _number(src, "solver.dt_max", t.get("dt_max", output["dt"]), positive=True)
+    dt_min = _number(src, "solver.dt_min", t.get("dt_min", dt * 1e-3), positive=True)
+    if dt_max > output["dt"] * (1 + 1e-9):
+        raise InputError(f"{src}: solver.dt_max = {dt_max} s is longer than output.dt = {output['dt']} s; the "
+                         "steps land on the output times: make dt_max <= output.dt")
+    if not dt_min <= dt <= dt_max:
+        raise InputError(f"{src}: solver.dt = {dt} s (the first step) must lie in [dt_min, dt_max] = "
+                         f"[{dt_min:g}, {dt_max:g}] s: change dt, dt_min or dt_max")
+    out.update(local_error_tol=let, dt_min=dt_min, dt_max=dt_max)
+    return out
 
 
 def _markers(src, where, t) -> dict:

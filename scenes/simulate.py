@@ -28,7 +28,8 @@ from scenes.scene import GROUND, Scene
 
 #: bare --set keys and the table they belong to
 SET_ALIASES = {"t_end": "scene.t_end", "title": "scene.title", "effects": "scene.effects",
-               "gravity": "scene.gravity", "dt": "solver.dt", "rho_inf": "solver.rho_inf", "tol": "solver.tol"}
+               "gravity": "scene.gravity", "dt": "solver.dt", "rho_inf": "solver.rho_inf", "tol": "solver.tol",
+               "local_error_tol": "solver.local_error_tol"}
 
 
 def load_scene_with(path: str, overrides: dict | None = None, body_overrides: dict | None = None) -> Scene:
@@ -339,7 +340,8 @@ def run_setup(setup: Setup, progress=None, every_s: float = 10.0) -> Outcome:
     sc = setup.scene
     sv = sc.solver
     integ = GeneralizedAlpha(setup.system, sv["dt"], rho_inf=sv["rho_inf"], tol=sv["tol"], outputs=setup.outputs,
-                             output_every=sv["output_every"])
+                             output_every=sv["output_every"], local_error_tol=sv.get("local_error_tol"),
+                             dt_min=sv.get("dt_min"), dt_max=sv.get("dt_max"))
     wall = time.perf_counter()
     last = [wall]
 
@@ -386,6 +388,7 @@ def summarise(setup: Setup, res, wall_s: float) -> dict:
             "events": [{"t": float(t), "event": e} for t, e in res.events],
             "warnings": [str(w) for w in res.warnings],
             "solver": {k: v for k, v in setup.scene.solver.items()}, "ms_per_step": res.ms_per_step,
+            "phases": res.phases,
             "wall_s": wall_s}
 
 

@@ -222,11 +222,29 @@ def test_two_seat_hinge_pin(tmp_path):
 
 def test_solver_table_checks(tmp_path):
     s = scene(tmp_path, BASE + "[solver]\ndt = 0.001\n[output]\ndt = 0.01\n")
-    assert s.solver == {"dt": 0.001, "rho_inf": 0.9, "tol": 1e-8, "output_every": 10}
+    assert s.solver == {"dt": 0.001, "rho_inf": 0.9, "tol": 1e-8, "output_every": 10, "local_error_tol": None,
+                        "dt_min": None, "dt_max": None}
     assert "solver.dt = 0.02 s is longer than output.dt = 0.01 s" in error(
         tmp_path, BASE + "[solver]\ndt = 0.02\n[output]\ndt = 0.01\n")
     assert "solver.rho_inf = 1.5: must lie in [0, 1]" in error(tmp_path, BASE + "[solver]\nrho_inf = 1.5\n")
     assert "unknown key 'steps' in [solver]" in error(tmp_path, BASE + "[solver]\nsteps = 5\n")
+
+
+def test_solver_error_control_keys(tmp_path):
+    """local_error_tol switches the error-controlled steps on, with the floor dt/1000 and the ceiling output.dt;
+    bad values are named with the fix before any work."""
+    s = scene(tmp_path, BASE + "[solver]\ndt = 0.001\nlocal_error_tol = 1e-3\n[output]\ndt = 0.01\n")
+    assert s.solver["local_error_tol"] == 1e-3
+    assert s.solver["dt_min"] == 1e-6 and s.solver["dt_max"] == 0.01
+    out = BASE + "[output]\ndt = 0.01\n[solver]\ndt = 0.001\n"
+    assert "solver.local_error_tol = 2.0: the scaled local error tolerance must be below 1" in error(
+        tmp_path, out + "local_error_tol = 2.0\n")
+    assert "solver.local_error_tol" in error(tmp_path, out + "local_error_tol = -1e-3\n")
+    assert "solver.dt_max = 0.02 s is longer than output.dt = 0.01 s" in error(
+        tmp_path, out + "local_error_tol = 1e-3\ndt_max = 0.02\n")
+    assert "solver.dt = 0.001 s (the first step) must lie in [dt_min, dt_max]" in error(
+        tmp_path, out + "local_error_tol = 1e-3\ndt_min = 0.002\n")
+    assert "solver.dt_min is given without solver.local_error_tol" in error(tmp_path, out + "dt_min = 1e-5\n")
 
 
 def test_missing_body_file(tmp_path):

@@ -110,3 +110,16 @@ def test_controller_inputs_are_checked():
     assert ctl.fit(0.003, 0.01) == pytest.approx(0.0025)          # equal steps onto the output time
     assert ctl.next_size(1e-3, 0.9 ** 3 / 1.1 ** 3) == 1e-3          # growth below 25 % keeps h
     assert ctl.next_size(1e-3, 0.0) == 2e-3
+
+
+def test_a_tolerance_out_of_reach_runs_at_the_floor_and_says_so():
+    """tol 1e-12 cannot be met with dt_min = dt = 1e-3 s on the latching disk: the run does not stall, it takes
+    the floor step and counts every such step (all steps after the latch, where the motion is an oscillation)."""
+    sys, hinge, _ = _disk(2.0)
+    latch = Latch("lock", hinge, 1.0, 50.0).attach(sys)
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=0.9, output_every=10, local_error_tol=1e-12, dt_min=1e-3).run(1.5)
+    assert latch.engaged and res.success
+    c = res.counters
+    assert c.floor_steps > 0 and c.error_rejections == 0        # at the floor a step is never rejected
+    assert res.phases[-1]["floor_steps"] == c.floor_steps - res.phases[0]["floor_steps"]
+    assert res.phases[-1]["floor_steps"] > 0.9 * res.phases[-1]["steps"]

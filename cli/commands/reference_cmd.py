@@ -29,7 +29,7 @@ def register(sub) -> None:
 def run(args) -> int:
     """`nomo reference`: the case's nodal analysis on COMM_WORLD, the result file written."""
     from core.files import staged_files
-    from reference.analyses import runner
+    from reference.analyses import check_options, runner
     from reference.case import load_case
     from reference.dolfinx_compat import versions
     from reference.model import build_model
@@ -41,6 +41,7 @@ def run(args) -> int:
     if not out.endswith(".h5"):
         raise InputError(f"-o {out}: results are HDF5; give a name ending in .h5")
     case = load_case(args.case, parse_overrides(args.set, example="analysis.steps=20"))
+    check_options(case)                       # the analysis's options, before any meshing or assembly
     from cli.commands.common import check_fe_places
 
     check_fe_places((out, "-o"))

@@ -211,10 +211,11 @@ def solve_buckling(K: PETSc.Mat, Kg: PETSc.Mat, system: ConstrainedSystem, V, n:
     return BucklingModes(factors, [p[1] for p in pairs], np.array(residuals), its, in_range, limit, sturm_ok)
 
 
-def _options(model: ReferenceModel) -> dict:
-    src = model.case.source
+def check_options(case) -> dict:
+    """The case's [analysis] options with defaults, each checked; errors name the key, the value and the fix."""
+    src = case.source
     opts = dict(DEFAULTS)
-    for key, value in model.case.options.items():
+    for key, value in case.options.items():
         if key not in DEFAULTS:
             raise InputError(f"{src}: [analysis] {key} is not an option of 'buckling' (options: {', '.join(DEFAULTS)})")
         opts[key] = value
@@ -267,7 +268,7 @@ def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     without loads; NumericalError when the modes fail their residual check; the modes as XDMF with
     write_modes. ``progress``: a callable that takes messages.
     """
-    opts = _options(model)
+    opts = check_options(model.case)
     n = int(opts["n"])
     f = model.load_vector()  # static: loads as written, time functions not applied
     if f.norm() == 0.0:

@@ -44,15 +44,16 @@ WARN_RATIO = 0.9
 AT_CRITICAL = 1e-3
 
 
-def _check_options(model: ReferenceModel) -> float:
-    opts = model.case.options
+def check_options(case) -> float:
+    """The prestress scale of the case's [analysis] options; an unknown key or a bad value is an InputError."""
+    opts = case.options
     for key in opts:
         if key not in OPTIONS:
-            raise InputError(f"{model.case.source}: [analysis] {key} is not an option of 'prestressed' "
+            raise InputError(f"{case.source}: [analysis] {key} is not an option of 'prestressed' "
                              f"(options: {', '.join(OPTIONS)})")
     s = opts.get("prestress_scale", 1.0)
     if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s):
-        raise InputError(f"{model.case.source}: [analysis] prestress_scale = {s!r} must be a finite number "
+        raise InputError(f"{case.source}: [analysis] prestress_scale = {s!r} must be a finite number "
                          "(the factor on the linear stress σ₀; 1 = the case's loads)")
     return float(s)
 
@@ -92,7 +93,7 @@ def run(model: ReferenceModel, progress=None) -> AnalysisResult:
     NumericalError when K + K_geo(σ₀) is not positive definite on the supported subspace (the
     prestress is above the first buckling load).
     """
-    scale = _check_options(model)
+    scale = check_options(model.case)
     f = model.load_vector()  # static: loads as written, time functions not applied
     if progress:
         progress(f"prestressed: {model.n_dofs} DOFs, {len(model.constraint_vecs)} interface constraints, "

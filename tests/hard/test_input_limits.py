@@ -82,11 +82,11 @@ def test_wrong_toml_types(tmp_path, edit, match, ranks):
     assert "Traceback" not in proc.stderr and "building the model" not in proc.stderr
 
 
-@pytest.mark.parametrize("analysis", ["linear_static"] + [
-    pytest.param(a, marks=pytest.mark.slow) for a in ("prestressed", "buckling", "nonlinear_static", "transient")])
+@pytest.mark.parametrize("analysis", ["linear_static", "prestressed", "buckling", "nonlinear_static", "transient"])
 def test_unknown_analysis_keys_in_every_analysis(tmp_path, analysis):
-    """`analysis.stepz=3` was accepted by linear_static (exit 0). Now every analysis rejects a key it does not
-    know, naming it (exit 2); linear_static at once, when the case is read."""
+    """`analysis.stepz=3` was accepted by linear_static (exit 0), and the other analyses found an unknown key only
+    after meshing and assembly. Now every analysis rejects a key it does not know, naming it (exit 2), when the
+    case is read: before the model is built."""
     case = write_case(tmp_path)
     sets = ["--set", f"analysis.type={analysis}", "--set", "analysis.stepz=3"]
     if analysis == "transient":
@@ -94,5 +94,6 @@ def test_unknown_analysis_keys_in_every_analysis(tmp_path, analysis):
     proc = run_nomo(["reference", case, "-o", tmp_path / "r.h5", *sets], check=False)
     assert proc.returncode == 2, proc.stderr
     assert "stepz" in proc.stderr and "Traceback" not in proc.stderr
+    assert "building the model" not in proc.stderr, proc.stderr
     if analysis == "linear_static":
-        assert "linear_static takes no options" in proc.stderr and "building the model" not in proc.stderr
+        assert "linear_static takes no options" in proc.stderr

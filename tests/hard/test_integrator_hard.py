@@ -1,0 +1,174 @@
+"""Hard cases 10–12: the integrator's stiff modes, events and long runs.
+
+10. Stiff modes. A lattice cantilever (2 m × 0.05 m × 0.05 m, 21 × 2 × 2 nodes, 2 kg,
+    EA = 5e4 N; synthetic, no DOLFINx) keeps its 65 clamped-frame modes from 1.9 to 795 Hz and
+    is integrated at Δt = 0.01 s, so ωΔt reaches 50 (8 times the 2π past which a mode is not
+    resolved at all). Difficulty: an explicit scheme would blow up, and an implicit one either
+    keeps such modes ringing forever (ρ∞ = 1) or must damp them as its theory says. The
+    generalised-α amplification matrix of ẍ = −ω²x (built here from the scheme's four update
+    equations, an implementation independent of multibody/integrator.py) has the spectral
+    radius ρ(ωΔt) → ρ∞ as ωΔt → ∞: the numerical damping is (1 − ρ∞) per step on the stiff
+    modes, none (ρ∞ = 1) on energy. The run's energy sequence of the 795 Hz mode must follow
+    the matrix's prediction, and never grow. The low-frequency tip response under a smooth load
+    changes by less than 1 % of its peak when the modes above 1/Δt = 100 Hz are dropped; the
+    change is their quasi-static share Σ U²/ω² F(t), computed in closed form.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, flexible_body
+from multibody.integrator import generalized_alpha_parameters
+from multibody.synthetic import lattice, lattice_modal_data
+from tests.multibody.bodies import end_patches
+
+pytestmark = pytest.mark.hard
+
+# ---------------------------------------------------------------- 10: stiff modes
+H_STIFF = 0.01              # s: the step, ≫ 1/800 s
+F_MAX_HZ = 800.0            # keep every clamped mode up to here
+
+
+@functools.lru_cache(maxsize=None)
+def _stiff_beam():
+    lat = lattice((21, 2, 2), (2.0, 0.05, 0.05), mass=2.0, EA=5e4)
+    M, K = lat.mass_matrix(), lat.stiffness_matrix()
+    free = np.ones(lat.n_dofs, dtype=bool)
+    for k in np.where(lat.nodes[:, 0] < 1e-9)[0]:
+        free[3 * k:3 * k + 3] = False
+    w2 = scipy.linalg.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], eigvals_only=True)
+    n = int((np.sqrt(w2) / (2 * math.pi) <= F_MAX_HZ).sum())
+    return lattice_modal_data(lat, end_patches(lat, 2.0), n, frame="clamped", frame_interface="root",
+                              title="slender lattice cantilever")
+
+
+def _clamped(data, modes=None, force=None, q0=None):
+    body = flexible_body(data, "beam", modes=modes)
+    sys = System([body])
+    root = body.marker("root")
+    sys.add_joint(FixedJoint("base", sys.ground.marker("base", root.point), root))
+    if force is not None:
+        sys.add_force(MarkerLoad("drive", body.marker("tip"), force=force))
+    if q0 is not None:
+        sys.set_initial(body, q=q0)
+    return sys
+
+
+def amplification_matrix(omega_h: float, rho_inf: float) -> np.ndarray:
+    """Generalised-α (Arnold & Brüls form) on ẍ = −ω²x, h = 1: the map of (x, v/ω, ẇ/ω², a/ω²) over a step from
+    (1 − α_m) a₁ + α_m a₀ = (1 − α_f) ẇ₁ + α_f ẇ₀, v₁ = v₀ + (1 − γ) a₀ + γ a₁, x₁ = x₀ + v₀ + (½ − β) a₀ + β a₁,
+    ẇ₁ = −ω² x₁, written in scaled variables (X = x, V = v/ω, W = ẇ/ω², A = a/ω², Ω = ωh)."""
+    am, af, gamma, beta = generalized_alpha_parameters(rho_inf)
+    W2 = omega_h ** 2
+    # unknowns (X1, V1, W1, A1); L · new = R · old
+    L = np.array([[1.0, 0.0, 0.0, -beta * W2],
+                  [0.0, 1.0, 0.0, -gamma * omega_h],
+                  [1.0, 0.0, 1.0, 0.0],
+                  [0.0, 0.0, -(1 - af), 1 - am]])
+    R = np.array([[1.0, omega_h, 0.0, (0.5 - beta) * W2],
+                  [0.0, 1.0, 0.0, (1 - gamma) * omega_h],
+                  [0.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, af, -am]])
+    return np.linalg.solve(L, R)
+
+
+def spectral_radius(omega_h: float, rho_inf: float) -> float:
+    return float(np.abs(np.linalg.eigvals(amplification_matrix(omega_h, rho_inf))).max())
+
+
+@pytest.mark.parametrize("rho_inf", [1.0, 0.9, 0.5])
+def test_stiff_mode_decays_as_the_spectral_radius_says(rho_inf):
+    """The 795 Hz mode alone, released from rest at 1 mm of tip motion, at ωΔt = 50: its energy sequence
+    against the amplification matrix applied to the same start. The mode is decoupled (clamped frame held
+    still: M_qq = I, K diagonal), so the run's total energy is that mode's ½q̇² + ½ω²q² and the scheme on it
+    is linear: they agree to the Newton tolerance (1e-10 of the 2 m body size in q, i.e. relative 2e-10/q),
+    which over the 40 steps compared, while the energy stays above 1e-6 of the start, is below 1e-4 relative
+    of √E; 1e-3 allows for the accumulation over the steps. A wrong α_m, α_f, γ or β changes ρ(ωΔt) by O(1e-2)
+    per step, 40 steps of which change the energy by tens of percent. (The energy is not monotone: the
+    non-normal matrix lets it overshoot in the first steps, ×1.02 at ρ∞ = 0.9 and ×10.6 at ρ∞ = 0.5, as
+    predicted; it then decays as ρ(ωΔt)ⁿ, with ρ(50) = 0.942 at ρ∞ = 0.9.)"""
+    data = _stiff_beam()
+    j = data["/reduced/stiffness"].shape[0] - 1
+    omega = math.sqrt(data["/reduced/stiffness"][j, j])
+    assert omega * H_STIFF > 45.0
+    U = np.asarray(data["/interfaces/tip/motion"])[0:3, j]
+    q0 = np.zeros(j + 1)
+    q0[j] = 1e-3 / np.linalg.norm(U)
+    n = 40
+    res = GeneralizedAlpha(_clamped(data, q0=q0), H_STIFF, rho_inf=rho_inf, record_energy=True).run(n * H_STIFF)
+    assert res.success and len(res.t) == n + 1
+    E = res.energy["total"]
+    A = amplification_matrix(omega * H_STIFF, rho_inf)
+    s = np.array([q0[j], 0.0, -q0[j], -q0[j]])          # a₀ = ẇ₀ = −ω²x₀ (consistent start)
+    E_ref = []
+    for _ in range(n + 1):
+        E_ref.append(0.5 * omega ** 2 * (s[0] ** 2 + s[1] ** 2))
+        s = A @ s
+    E_ref = np.array(E_ref)
+    keep = E_ref > 1e-6 * E_ref[0]
+    assert keep.sum() >= 10
+    assert np.abs(np.sqrt(E[keep]) - np.sqrt(E_ref[keep])).max() <= 1e-3 * math.sqrt(E_ref[0])
+    # never grows beyond the theory: the matrix is not normal, so the mechanical energy may rise in the first
+    # steps (overshoot of the consistent start: ×1.02 at ρ∞ = 0.9, ×10.6 at ρ∞ = 0.5, as the matrix predicts
+    # and the run follows); it never exceeds that transient, and it ends below the start
+    assert E.max() <= E_ref.max() * (1 + 2e-3) and E[-1] <= E[0] * (1 + 1e-6)
+    # the stated damping: ρ(ωΔt) → ρ∞ as ωΔt → ∞ (closed form of the scheme), and the decay over the run
+    # (at ωΔt = ∞ the root −ρ∞ is triple, so at 1e8 it is perturbed by O((ωΔt)^(−2/3)) = 5e-6)
+    assert spectral_radius(1e8, rho_inf) == pytest.approx(rho_inf, abs=1e-4)
+    rho = spectral_radius(omega * H_STIFF, rho_inf)       # 0.942 at ρ∞ = 0.9, ωΔt = 50: ρ∞ is approached from above
+    if rho_inf < 1.0:
+        assert rho < 1.0
+        # a defective eigenvalue near ωΔt = ∞ allows a polynomial factor (≤ 1 + n) on top of ρⁿ
+        assert math.sqrt(E[keep][-1] / E[0]) <= (1 + n) * rho ** np.nonzero(keep)[0][-1]
+    else:
+        assert E[-1] == pytest.approx(E[0], rel=1e-6)
+
+
+def _smooth_load(F0, t_ramp):
+    def F(t):
+        ramp = 0.5 * (1 - math.cos(math.pi * t / t_ramp)) if t < t_ramp else 1.0
+        return np.array([0.0, 0.0, F0 * ramp * (1.0 + 0.3 * math.sin(2 * math.pi * 0.5 * t))])
+    return F
+
+
+def test_dropping_the_stiff_modes_changes_the_low_frequency_response_by_their_static_share():
+    """Tip z under a smooth 1 N load (ramp over 0.5 s, then 30 % at 0.5 Hz), 2 s at Δt = 0.01 s, ρ∞ = 0.9:
+    all 65 modes (to 795 Hz) against the 11 below 1/Δt = 100 Hz. The dropped modes respond quasi-statically
+    (the load's content lies below 2 Hz, ≥ 50× below them: dynamic amplification 1/(1 − (f/f_j)²) − 1
+    < 4e-4), so the change is their static share Σ_dropped U_j² F(t)/ω_j², closed form; it must be below
+    1 % of the peak, and the runs must differ from each other by that share to 10 % of it plus the
+    residual ringing: the α_f-shifted load at the ramp's end and the 0.01 s step carry O(h/t_ramp) = 2 %
+    of the share into the stiff modes' transient, damped at ρ ≈ 0.9 per step. Bounded: the tip stays
+    below twice the static peak deflection (the largest dynamic amplification of an undamped linear
+    system under a load rising from zero)."""
+    data = _stiff_beam()
+    freqs = np.asarray(data["/modes/frequencies_hz"])
+    n_all = freqs.size
+    n_low = int((freqs < 1.0 / H_STIFF).sum())
+    assert freqs[-1] > 790.0 and n_low < n_all
+    load = _smooth_load(1.0, 0.5)
+    tips = {}
+    for n in (n_all, n_low):
+        sys = _clamped(data, modes=n, force=load)
+        tip = sys.bodies[0].marker("tip")
+        res = GeneralizedAlpha(sys, H_STIFF, rho_inf=0.9, record_energy=True,
+                               outputs={"z": lambda st, tip=tip: st.marker(tip).position[2]}).run(2.0)
+        assert res.success and np.all(np.isfinite(res.energy["total"]))
+        tips[n] = res.outputs["z"] - res.outputs["z"][0]
+    t = res.t
+    Uz = np.asarray(data["/interfaces/tip/motion"])[2]
+    w2 = np.diag(np.asarray(data["/reduced/stiffness"]))
+    flex = Uz ** 2 / w2                                    # m/N per mode
+    Fz = np.array([load(s)[2] for s in t])
+    static_peak = flex.sum() * np.abs(Fz).max()
+    assert np.abs(tips[n_all]).max() <= 2.0 * static_peak
+    peak = np.abs(tips[n_low]).max()
+    diff = tips[n_all] - tips[n_low]
+    assert np.abs(diff).max() < 0.01 * peak, f"dropping the stiff modes changed the tip by {np.abs(diff).max():.3g} m"
+    share = flex[n_low:].sum() * Fz
+    assert np.abs(diff - share).max() <= 0.1 * np.abs(share).max(), (np.abs(diff - share).max(), share.max())

@@ -21,13 +21,25 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+from scipy.integrate import solve_ivp
 
-from multibody import FixedJoint, GeneralizedAlpha, MarkerLoad, System, flexible_body
+from multibody import (
+    CableLoop,
+    FixedJoint,
+    GeneralizedAlpha,
+    Latch,
+    MarkerLoad,
+    RevoluteJoint,
+    System,
+    flexible_body,
+    rigid_body,
+)
 from multibody.integrator import generalized_alpha_parameters
 from multibody.synthetic import lattice, lattice_modal_data
 from tests.multibody.bodies import end_patches
 
 pytestmark = pytest.mark.hard
+G = 9.81
 
 # ---------------------------------------------------------------- 10: stiff modes
 H_STIFF = 0.01              # s: the step, ≫ 1/800 s
@@ -172,3 +184,98 @@ def test_dropping_the_stiff_modes_changes_the_low_frequency_response_by_their_st
     assert np.abs(diff).max() < 0.01 * peak, f"dropping the stiff modes changed the tip by {np.abs(diff).max():.3g} m"
     share = flex[n_low:].sum() * Fz
     assert np.abs(diff - share).max() <= 0.1 * np.abs(share).max(), (np.abs(diff - share).max(), share.max())
+
+
+# ---------------------------------------------------------------- 11: events
+def _spinning_disk(rate, angle, k, c):
+    disk = rigid_body("disk", 2.0, inertia=np.diag([0.25, 0.25, 0.5]), markers={"axle": (0, 0, 0)})
+    sys = System([disk])
+    hinge = sys.add_joint(RevoluteJoint("axle", sys.ground.marker("o"), disk.marker("axle"), axis=(0, 0, 1)))
+    sys.set_initial(disk, angular_velocity=(0, 0, rate))
+    latch = Latch("lock", hinge, angle, k, damping=c).attach(sys)
+    return sys, hinge, latch
+
+
+@pytest.mark.parametrize("controlled", [False, True], ids=["fixed", "error-controlled"])
+def test_latch_at_high_rate_is_found_and_its_damping_accounts_for_the_energy(controlled):
+    """A disk (I = 0.5 kg·m²) spinning freely at 50 rad/s hits a latch at 1 rad: t_L = 1/50 s exactly (constant
+    rate). The latch engages with zero spring energy (φ = angle), so it takes no impact loss; after it
+    I φ̈ = −k(φ − angle) − c φ̇ (k = 50 N·m/rad, c = 2 N·m·s/rad: ω = 10 rad/s, ζ = 0.2), whose closed form
+    φ − angle = (φ̇_L/ω_d) e^(−ζωs) sin(ω_d s) gives the energy E(s) = ½Iφ̇² + ½k(φ − angle)², the damping's
+    dissipation being E₀ − E(s): kinetic + potential before = after + dissipation. Difficulty: 0.05 rad per
+    1 ms step at the event, 625 J falling to 2 J in 3 s. Bounds: the event time to the locator's 1e-9 s plus
+    the Newton tolerance's angle over the rate (2e-12 s); the energy to 1e-3 of E₀: the phase error
+    (ωh)²/12 per radian at ωh ≤ 0.01 (fixed) over the 30 rad of oscillation is 2.5e-4 rad, a time shift of
+    2.5e-5 s at |dE/dt| ≤ cφ̇² = 5000 J/s: 0.13 J = 2e-4 E₀, with the controlled steps (local error 1e-5)
+    no larger. No stall: the controlled run takes fewer steps than the fixed one, none at the floor."""
+    I, rate, angle, k, c = 0.5, 50.0, 1.0, 50.0, 2.0
+    sys, hinge, latch = _spinning_disk(rate, angle, k, c)
+    opts = dict(local_error_tol=1e-5, output_every=10) if controlled else dict(output_every=10)
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0 if not controlled else 0.9, record_energy=True,
+                           **opts).run(3.0)
+    assert res.success and latch.engaged
+    t_L = angle / rate
+    assert abs(latch.time - t_L) <= latch.event.time_tolerance + 1e-10 / rate, (latch.time, t_L)
+    assert [e[1] for e in res.events] == ["latch lock"]
+    cnt = res.counters
+    assert cnt.floor_steps == 0 and cnt.steps <= 3000 + 2
+    assert [p["ended_by"] for p in res.phases] == ["latch lock", None]
+    w = math.sqrt(k / I)
+    zeta = c / (2 * math.sqrt(k * I))
+    wd = w * math.sqrt(1 - zeta ** 2)
+    s = np.maximum(res.t - t_L, 0.0)
+    env = np.exp(-zeta * w * s)
+    y = rate / wd * env * np.sin(wd * s)
+    yd = rate * env * (np.cos(wd * s) - zeta * w / wd * np.sin(wd * s))
+    E0 = 0.5 * I * rate ** 2
+    E_ref = 0.5 * I * yd ** 2 + 0.5 * k * y ** 2
+    dissipated = E0 - E_ref
+    assert dissipated[-1] > 0.99 * E0                       # the latch's damping took almost all of it
+    E = res.energy["total"]
+    assert np.abs(E - E_ref).max() <= 1e-3 * E0, f"energy off the closed form by {np.abs(E - E_ref).max():.3g} J"
+    if controlled:
+        assert cnt.steps < 3000
+
+
+def _bouncer(k, T0, v0, m=1.0):
+    """A mass on a loop of two vertical strands from two anchors 1 m above: L = 2(1 − z) (test_cables)."""
+    box = rigid_body("box", m, inertia=np.diag([0.02, 0.03, 0.04]), markers={"l": (-0.1, 0, 0), "r": (0.1, 0, 0)})
+    sys = System([box], gravity=(0, 0, -G))
+    sys.set_initial(box, velocity=(0, 0, v0))
+    a1, a2 = sys.ground.marker("a1", (-0.1, 0, 1.0)), sys.ground.marker("a2", (0.1, 0, 1.0))
+    loop = sys.add_force(CableLoop("loop", [(a1, box.marker("l")), (box.marker("r"), a2)], k, T0))
+    return sys, loop
+
+
+def _slack_intervals(flags):
+    return int(np.sum(flags[1:] & ~flags[:-1]))
+
+
+@pytest.mark.parametrize("controlled", [False, True], ids=["fixed", "error-controlled"])
+def test_strands_that_go_slack_and_taut_repeatedly_keep_the_energy(controlled):
+    """m z'' = −m g + 2 max(0, T₀ − 2kz) thrown up at 3 m/s (k = 200 N/m, T₀ = 5 N): the strands go slack at
+    z = T₀/2k = 12.5 mm, the mass flies up about 0.45 m and falls back onto them, over and over (no damping).
+    Difficulty: the force is continuous but its stiffness jumps from 800 N/m to 0 at every crossing,
+    which a step over the kink does not see. Reference: solve_ivp (DOP853, rtol 1e-11) of the piecewise ODE:
+    the same number of slack flights (none missed) and the energy ½mż² + mgz + T²/2k kept: the trapezoidal
+    rule conserves it to O(h²) in the taut phases ((ωh)²/12 with ω = 28 rad/s: 4e-6 relative at
+    h = 2.5e-4 s) and each kink adds an O(h²·k·z̄²)-size error; 1e-3 of the 4.56 J bounds both over the
+    crossings of 2 s with margin (the controlled run, at steps up to 1e-3 s and ρ∞ = 0.9, is the larger), while a missed taut phase (the mass through the strands) changes it by O(1)."""
+    m, k, T0, v0 = 1.0, 200.0, 5.0, 3.0
+    sys, loop = _bouncer(k, T0, v0, m)
+    opts = dict(local_error_tol=1e-5) if controlled else {}
+    res = GeneralizedAlpha(sys, 2.5e-4, rho_inf=1.0 if not controlled else 0.9, output_every=4, record_energy=True,
+                           outputs={"slack": lambda st: float(loop.slack(st.t, st))}, **opts).run(2.0)
+    assert res.success and res.counters.floor_steps == 0
+    z = res.body("box")["r"][:, 2]
+    sol = solve_ivp(lambda t, y: [y[1], -G + 2 * max(0.0, T0 - 2 * k * y[0]) / m], (0, 2.0), [0.0, v0],
+                    method="DOP853", rtol=1e-11, atol=1e-13, t_eval=res.t, max_step=1e-3)
+    flights = _slack_intervals(res.outputs["slack"] > 0.5)
+    assert flights >= 2 and flights == _slack_intervals(sol.y[0] > T0 / (2 * k))
+    E = res.energy["total"]
+    E0 = E[0]
+    assert np.abs(E - E0).max() <= 1e-3 * abs(E0), np.abs(E - E0).max()
+    # the trajectory: the taut phases' phase error (above, ~1e-4 rad per taut phase at 0.035 m amplitude) and
+    # the kinks' O(h²) keep it within 1e-3 m, 0.2 % of the 0.45 m flights; a late or missed landing shifts the
+    # next flight by the distance fallen in the delay (centimetres)
+    assert np.abs(z - sol.y[0]).max() <= 1e-3

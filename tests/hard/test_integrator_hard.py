@@ -36,7 +36,8 @@ from multibody import (
 )
 from multibody.integrator import generalized_alpha_parameters
 from multibody.synthetic import lattice, lattice_modal_data
-from tests.multibody.bodies import end_patches
+from tests.multibody.bodies import cantilever_data, end_patches
+from tests.multibody.bounds import newton_constraint_bound
 
 pytestmark = pytest.mark.hard
 G = 9.81
@@ -279,3 +280,58 @@ def test_strands_that_go_slack_and_taut_repeatedly_keep_the_energy(controlled):
     # the kinks' O(h²) keep it within 1e-3 m, 0.2 % of the 0.45 m flights; a late or missed landing shifts the
     # next flight by the distance fallen in the delay (centimetres)
     assert np.abs(z - sol.y[0]).max() <= 1e-3
+
+
+# ---------------------------------------------------------------- 12: long runs
+def _flexible_double_pendulum(n_modes=2, start_deg=60.0):
+    """Two lattice cantilevers (tests/multibody/bodies.py, EA = 1e5 N: clamped modes 10 and 18 Hz) hinged about
+    y at their root interfaces, released straight along x at ``start_deg`` from the bottom (gravity turned in
+    the x–z plane, so the links need no initial rotation)."""
+    data = cantilever_data(n_modes, EA=1e5)
+    b1, b2 = flexible_body(data, "link1"), flexible_body(data, "link2")
+    th = math.radians(start_deg)
+    sys = System([b1, b2], gravity=G * np.array([math.cos(th), 0.0, -math.sin(th)]))
+    root, tip = b1.marker("root"), b1.marker("tip")
+    sys.set_initial(b2, position=np.asarray(tip.point) - np.asarray(root.point))
+    sys.add_joint(RevoluteJoint("j1", sys.ground.marker("o", root.point), root, axis=(0, 1, 0)))
+    sys.add_joint(RevoluteJoint("j2", tip, b2.marker("root"), axis=(0, 1, 0)))
+    return sys
+
+
+def _long_run(rho_inf):
+    sys = _flexible_double_pendulum()
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=rho_inf, output_every=10, record_energy=True).run(10.0)
+    return sys, res
+
+
+def test_flexible_double_pendulum_keeps_energy_and_joints_over_ten_thousand_steps():
+    """10⁴ steps of 1 ms (10 s) of a chaotic double pendulum of flexible links at ρ∞ = 0.9 (the setting the
+    docs recommend), no damping: the energy is a first integral and the joints hold exactly in the exact
+    motion. Difficulty: 10 s of chaotic swinging at up to 20 J of kinetic energy, the links' vibration
+    coupled to it, every joint error able to accumulate. Bounds: the constraint residual is enforced at every
+    step (index 3), so max |g| stays at the Newton tolerance's size (tests/multibody/bounds.py, 5e-10 m here)
+    at the end as at the start: no drift. The energy error is the scheme's O(h²) without drift — the
+    pendulum's (Ωh)²/12 ≤ 1e-5 of the kinetic energy at joint rates Ω ≤ 11 rad/s (20 J on a 2 kg, 1 m link,
+    I = mL²/3 about its hinge: Ω ≈ 8 rad/s), plus at most (ωh)²/12 ≤
+    0.1 of the elastic energy exchanged (ωh ≤ 1 for the coupled vibration, a range of 8e-4 J) — and the
+    numerical damping of ρ∞ = 0.9 on resolved motion, O((ωh)³); 1e-4 of the peak kinetic energy bounds the
+    sum (3e-4 J) with margin, while a drift (as at ρ∞ = 1, next test) exceeds it within seconds."""
+    sys, res = _long_run(0.9)
+    assert res.success and res.counters.steps == 10000 and res.counters.rejected_steps == 0
+    E = res.energy["total"]
+    scale = res.energy["kinetic"].max()
+    assert scale > 10.0                                           # it swings hard: the bound is not vacuous
+    assert np.abs(E - E[0]).max() <= 1e-4 * scale, f"energy error {np.abs(E - E[0]).max():.3g} J"
+    assert res.max_constraint <= newton_constraint_bound(sys, res.x), f"max |g| = {res.max_constraint:.3g}"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="at rho_inf = 1 the index-3 trapezoidal rule leaves the constraint forces' "
+                   "oscillation undamped: on the flexible double pendulum Newton fails on ~1000 steps (halved) and "
+                   "the energy drifts by 1.5 J of 20 J within 10 s; use rho_inf <= 0.9 (docs/multibody.md)")
+def test_flexible_double_pendulum_at_rho_one_keeps_its_energy():
+    """The run above at ρ∞ = 1 (the non-dissipative trapezoidal rule), with the same bound (25 s)."""
+    sys, res = _long_run(1.0)
+    E = res.energy["total"]
+    assert res.counters.rejected_steps == 0
+    assert np.abs(E - E[0]).max() <= 1e-4 * res.energy["kinetic"].max()

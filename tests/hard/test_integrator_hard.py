@@ -335,3 +335,43 @@ def test_flexible_double_pendulum_at_rho_one_keeps_its_energy():
     E = res.energy["total"]
     assert res.counters.rejected_steps == 0
     assert np.abs(E - E[0]).max() <= 1e-4 * res.energy["kinetic"].max()
+
+
+@pytest.mark.slow
+def test_coarse_deployment_over_500_s_keeps_its_joints_and_loses_energy_only_once_latched(tmp_path):
+    """The 500 s solar-array deployment (scenes/library/solar_array_deployment.toml, default variant, body
+    meshes at mesh.size 0.3 as `nomo demo`; Δt = 0.01 s, ρ∞ = 0.8: 50,000 steps, minutes). Difficulty: the
+    longest run nomo makes, through the jump-out, 110 s of motor drive and seven latch shocks. Bounds: the
+    joints hold to the Newton tolerance at every output (tests/multibody/bounds.py with the scene's tol),
+    with no step at the floor and every hinge latched; once the root has latched the motor is off and the
+    wing is an autonomous system with only dissipative elements left (hinge friction, latch and loop
+    damping), so its energy (kinetic + elastic + the springs', loops' and latches' potential) must not rise
+    above any earlier value by more than the scheme's O(h²) energy oscillation of the ringing: (ωh)²/12 ≤
+    8e-3 at ωh ≤ 0.31 (the 1–5 Hz latch modes; the panel modes, 24 Hz and up, are damped by ρ∞) of the
+    energy the ringing holds, which it dissipates by t = 500 s (E(t_latched) − min E): 1e-2 of that. Measured
+    (printed with the drift): a rise of 1.8e-5 J against 0.0116 J dissipated, max |g| 4.9e-10 m."""
+    from mpi4py import MPI
+
+    from multibody.state import State
+    from scenes.library import path_for
+    from scenes.run import run_scene
+
+    run = run_scene(path_for("solar_array_deployment"), str(tmp_path / "out"), comm=MPI.COMM_WORLD,
+                    cache=str(tmp_path / "cache"), body_overrides={"mesh.size": 0.3}, plots=False)
+    oc = run.outcome
+    s, res, sys = oc.summary, oc.result, oc.setup.system
+    assert res.success and s["t_end"] == pytest.approx(500.0)
+    latch = s["latch_times_s"]
+    assert all(v is not None for v in latch.values()), latch
+    assert s["counters"].get("floor_steps", 0) == 0
+    bound = newton_constraint_bound(sys, res.x[::10], tol=oc.setup.scene.solver["tol"])
+    t_latched = max(latch.values()) + 1.0
+    after = np.nonzero(res.t >= t_latched)[0]
+    E = np.array([sys.energy(State(sys, float(res.t[i]), res.x[i], res.w[i]))["total"] for i in after])
+    rise = float(np.max(E - np.minimum.accumulate(E)))          # the largest rise above any earlier value
+    print(f"deployment 500 s: max |g| {res.max_constraint:.3g} m (bound {bound:.3g}); energy after the last "
+          f"latch {E[0]:.6g} -> {E[-1]:.6g} J, largest rise {rise:.3g} J; {res.summary()}")
+    assert res.max_constraint <= bound
+    dissipated = E[0] - E.min()
+    assert dissipated > 0.0
+    assert rise <= 1e-2 * dissipated

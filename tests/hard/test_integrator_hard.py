@@ -321,6 +321,8 @@ def test_flexible_double_pendulum_keeps_energy_and_joints_over_ten_thousand_step
     E = res.energy["total"]
     scale = res.energy["kinetic"].max()
     assert scale > 10.0                                           # it swings hard: the bound is not vacuous
+    print(f"flexible double pendulum, rho_inf 0.9: energy error {np.abs(E - E[0]).max():.3g} J of {scale:.3g} J "
+          f"kinetic; {res.summary()}")
     assert np.abs(E - E[0]).max() <= 1e-4 * scale, f"energy error {np.abs(E - E[0]).max():.3g} J"
     assert res.max_constraint <= newton_constraint_bound(sys, res.x), f"max |g| = {res.max_constraint:.3g}"
 

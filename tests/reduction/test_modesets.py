@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.sparse
 from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError
@@ -42,9 +43,18 @@ def body():
 def tiny():
     """1,575 DOFs: small enough for dense reference solutions."""
     b = bar(size=0.03, length=0.3)
-    Kd = b.K.convert("dense", PETSc.Mat()).getDenseArray().copy()   # a dense copy; K stays AIJ
-    Md = b.M.convert("dense", PETSc.Mat()).getDenseArray().copy()
-    return b, Kd, Md
+    return b, _dense(b.K), _dense(b.M)
+
+
+def _dense(A) -> np.ndarray:
+    """A dense copy of the serial AIJ matrix A, from its CSR arrays (K and M stay AIJ).
+
+    Not Mat.convert("dense"): under PETSc 3.22 (Debian 13) the converted matrix kept whatever the heap
+    held where A has no entries (values of 1e5 beside M's 1e-2, depending on what ran before in the
+    process), so the dense references were garbage in some test orders.
+    """
+    indptr, indices, data = A.getValuesCSR()
+    return scipy.sparse.csr_matrix((data, indices, indptr), shape=A.getSize()).toarray()
 
 
 @pytest.fixture(scope="module")
@@ -311,8 +321,7 @@ def test_effective_mass_of_a_cantilever_against_euler_bernoulli():
 def test_effective_masses_of_all_modes_sum_to_the_mass_less_the_support_share():
     """All N − 6 modes (dense): Σ_k m_eff,kd = r_dᵀMr_d − [(CᵀM⁻¹C)⁻¹]_dd exactly (module doc of quality)."""
     b = bar(size=0.03, length=0.15)                  # 825 DOFs: all modes, densely
-    Kd = b.K.convert("dense", PETSc.Mat()).getDenseArray().copy()
-    Md = b.M.convert("dense", PETSc.Mat()).getDenseArray().copy()
+    Kd, Md = _dense(b.K), _dense(b.M)
     C, p = b.interfaces["end0"].columns, b.interfaces["end0"].point
     Cd = np.column_stack([c.getArray(readonly=True) for c in C])
     Z = scipy.linalg.null_space(Cd.T)

@@ -31,7 +31,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError, NumericalWarning
-from reference.algebra.constrained import ConstrainedSystem
+from reference.algebra.constrained import inertia_count
 
 RESONANCE_BAND = 1e-3
 RESONANCE_MOVE = 1e-2
@@ -45,18 +45,10 @@ def _count_below(K: PETSc.Mat, M: PETSc.Mat, f_hz: float, constraints, options) 
     A.axpy(-(2.0 * math.pi * f_hz) ** 2, M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
     A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
     try:
-        system = ConstrainedSystem(A, list(constraints), prefix="nomo_frm_sturm_", options=options)
-    except NumericalError:
-        return -1          # singular at this end: an eigenvalue sits exactly there, inside the band
-    try:
-        n = system.negative_eigenvalues()
+        # singular at this end (-1): an eigenvalue sits exactly there, inside the band
+        return inertia_count(A, constraints, "nomo_frm_sturm_", options, singular=-1)
     finally:
-        system.destroy()
         A.destroy()
-    if n is None:
-        raise NumericalError("the resonance check of the frm shift needs the inertia of the factorisation, which "
-                             "only MUMPS reports: keep -nomo_frm_sturm_pc_factor_mat_solver_type mumps")
-    return n
 
 
 def nearest_eigenfrequency(K, M, f0: float, *, eigen_hz=None, constraints=(), options=None):

@@ -101,6 +101,29 @@ class ConstrainedSystem:
         self.Z = []
 
 
+def inertia_count(A: PETSc.Mat, constraint_vecs, prefix: str, options: dict | None = None,
+                  singular: int | None = None) -> int:
+    """n₋(A on ker Cᵀ) from one factorisation (a Sturm count, :meth:`ConstrainedSystem.negative_eigenvalues`).
+
+    singular: returned when A cannot be factorised (an eigenvalue exactly at the shift); None: that raises.
+    Without the factorisation's inertia (only MUMPS reports it) a NumericalError names the option to keep.
+    """
+    try:
+        system = ConstrainedSystem(A, list(constraint_vecs), prefix=prefix, options=options)
+    except NumericalError:
+        if singular is None:
+            raise
+        return singular
+    try:
+        n = system.negative_eigenvalues()
+    finally:
+        system.destroy()
+    if n is None:
+        raise NumericalError(f"a Sturm count needs the inertia of the factorisation, which only MUMPS reports: "
+                             f"keep -{prefix}pc_factor_mat_solver_type mumps")
+    return n
+
+
 def columns_matrix(vecs: list[PETSc.Vec]) -> PETSc.Mat:
     """Sparse N×k matrix whose columns are the (patch-supported, mostly zero) vectors.
 

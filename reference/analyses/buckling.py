@@ -73,7 +73,7 @@ from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
 from reference import dolfinx_compat as dfx
-from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
+from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem, inertia_count
 from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.geometric_stiffness import GeometricStiffness, stiffened
 from reference.model import ReferenceModel
@@ -139,16 +139,10 @@ def spectral_radius(Kg: PETSc.Mat, system: ConstrainedSystem, V, *, tol: float =
 def count_below(K: PETSc.Mat, Kg: PETSc.Mat, constraint_vecs, factor: float) -> int:
     """Number of buckling factors λ in (0, factor) (factor < 0: in (factor, 0)): n₋(K + factor·K_geo) on ker Cᵀ."""
     Ks = stiffened(K, Kg, factor)
-    system = ConstrainedSystem(Ks, constraint_vecs, prefix=PREFIX + "sturm_")
     try:
-        count = system.negative_eigenvalues()
+        return inertia_count(Ks, constraint_vecs, PREFIX + "sturm_")
     finally:
-        system.destroy()
         Ks.destroy()
-    if count is None:
-        raise NumericalError("the Sturm count needs the inertia of the factorisation, which only MUMPS reports: "
-                             f"keep -{PREFIX}sturm_pc_factor_mat_solver_type mumps")
-    return count
 
 
 @dataclass

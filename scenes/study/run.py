@@ -362,13 +362,6 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     from scenes.study.report import summarise, write_reports
 
     say = progress or (lambda msg: None)
-    scene_runs = [v.name for v in study.variants if v.scene is not None or v.kind == "scene"]
-    if parallel_variants and comm.size > 1 and scene_runs and not collect:
-        # Measured: a scene simulated on a group's communicator writes every result and report, and then the
-        # job does not finish (MPI finalisation waits); refused rather than left hanging in a batch job.
-        raise InputError(f"--parallel variants: {study.source} simulates scenes ({', '.join(scene_runs)}), which "
-                         "do not run on a group of ranks yet; run the study without --parallel variants (every "
-                         "run on all ranks in turn), or one --only VARIANT per batch task and --collect")
     case_texts = {os.path.basename(p): file_text(p) for p in study.cases}
     t_start = time.perf_counter()
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
@@ -378,6 +371,9 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
         results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
     groups = min(comm.size, len(study.variants)) if parallel_variants and not collect else 1
     if groups > 1:
+        from reference.algebra.groups import free_group, start_libraries
+
+        start_libraries(comm)        # PETSc's and SLEPc's start and exit are collective on all ranks: take them all
         color = comm.rank % groups
         sub = comm.Split(color, comm.rank)
         mine = [(i, e) for i, e in enumerate(entries[1:], start=1) if (i - 1) % groups == color]
@@ -386,7 +382,7 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
         done = {}
         for i, e in mine:
             done.update(_run_entries(study, [e], i, out_dir, sub, case_texts, tagged))
-        sub.Free()
+        free_group(sub)
         for part in comm.allgather(done if comm.rank < groups else {}):
             results.update(part)
         results = {name: results[name] for name, _ in entries}      # file order

@@ -177,3 +177,46 @@ def test_bad_scene_study_files_are_named_before_any_work(tmp_path, edit, message
     path = _files(tmp_path, study=edit(STUDY))
     with pytest.raises(InputError, match=message):
         load_study(path)
+
+
+@pytest.mark.mpi
+def test_a_scene_study_in_parallel_gives_the_serial_table_and_reports_a_failing_group(studied, tmp_path):
+    """`mpirun -n 2 nomo study --parallel variants` on the scene study: the reference's levels on both ranks,
+    "stronger spring 1" on group 0 (rank 0) and "coarse" on group 1 (rank 1), where it fails: its results
+    folder is taken by a file, which the scene run finds only when it starts. The failure is recorded with
+    its error, the other group's variant and the reports are still written, the job ends (exit 1: a
+    variant failed) instead of waiting for rank 1.
+
+    Bound: both jobs run each variant on one process with the same steps; the latch times of either are
+    within LATCH_TOL of the closed form (test_the_errors_are_the_closed_form_ones), so within 2·LATCH_TOL
+    of each other, and a latch moved by Δt moves the histories by at most the largest rate times Δt: the
+    hinges turn at most at τ t₁/I ≈ 1.6 rad/s (the latch springs only return that energy), the tip at
+    L times that, against peaks of at least 15° (the spread) and L (the tip), so every error measure
+    moves by at most 2 rad/s · 2·LATCH_TOL / 15°, relative to (1 + error).
+    """
+    import json
+
+    from tests.conftest import run_nomo
+
+    _, _, serial = studied
+    path = _files(tmp_path)
+    two = tmp_path / "two"
+    (two / "runs").mkdir(parents=True)
+    (two / "runs" / "coarse").write_text("not a folder")
+    proc = run_nomo(["study", path, "-o", two, "--parallel", "variants", "--json"], ranks=2, check=False,
+                    timeout=120)
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    parallel = json.loads(proc.stdout)
+    assert parallel["ranks"] == 2 and parallel["parallel_variants"] == 2 and parallel["failed"] == ["coarse"]
+    failed = _variant(parallel, "coarse")
+    assert failed["status"] == "failed" and "runs/coarse' is a file" in failed["error_message"], failed
+    bound = 2.0 * 2 * LATCH_TOL / math.radians(15.0)
+    a, b = _variant(serial, "stronger spring 1"), _variant(parallel, "stronger spring 1")
+    assert b["status"] == "ok" and abs(a["error"] - b["error"]) <= bound * (1 + a["error"]), (a["error"], b["error"])
+    for k in ("h1", "h2"):
+        for s in (serial, parallel):
+            assert s["reference"]["cases"]["scene"]["latch_times"][k] is not None
+        ta = serial["reference"]["cases"]["scene"]["latch_times"][k]
+        assert abs(ta - parallel["reference"]["cases"]["scene"]["latch_times"][k]) <= 2 * LATCH_TOL
+    for name in ("table.md", "summary.json", "variants/stronger_spring_1.json", "variants/coarse.json"):
+        assert (two / name).is_file(), name

@@ -27,7 +27,7 @@ from core.errors import InputError
 from scenes.study.report import a_priori_tracking, history_errors
 from scenes.study.run import run_study
 from scenes.study.schema import load_study
-from tests.bar_inputs import BAR_MESH
+from tests.bar_inputs import BAR, BAR_MESH
 
 CASE = BAR_MESH + """
 [[supports]]
@@ -223,14 +223,44 @@ def test_a_study_mixing_static_and_transient_cases_is_refused(tmp_path):
     assert os.path.isfile(path)
 
 
-def test_parallel_variants_refuse_scene_runs_before_any_work(tmp_path):
-    """A scene simulated on a group's communicator does not let the job finish (docs/studies.md): refused,
-    naming the variants, before the reference runs (a stand-in communicator of two ranks: nothing collective
-    may happen before the refusal)."""
-    class TwoRanks:
-        size, rank = 2, 0
+@pytest.mark.slow          # ~35 s on this 2-core machine; `make test-mpi` (-m mpi) runs it
+@pytest.mark.mpi
+@pytest.mark.roundoff
+def test_scene_variants_in_parallel_give_the_serial_table(studied, tmp_path):
+    """`mpirun -n 2 nomo study --parallel variants` on the study whose modal variant simulates a scene: the
+    reference on both ranks, "linear" on group 0 and "modal" (its reduction and its scene) on group 1 alone.
+    The job ends (it used to write every result and then wait in MPI finalisation: slepc4py's exit hook,
+    collective on COMM_WORLD, entered by the group that had imported SLEPc only) with the serial table.
 
+    Bound: the reference on 2 ranks against 1 is the same nonlinear transient summed in another order.
+    Each of its 10 steps solves with K + M/(βΔt²), whose condition number is at most max(κ(K), κ(M))
+    (a ratio of sums of positive terms), i.e. the bar's closed-form κ(K); the Newmark recursion does not
+    amplify a state's error, so after 10 steps the histories differ by at most 10 · 2 · solve_bound(κ) of
+    their peak (2: either run's error). The variants run on one rank in both jobs, and every error
+    measure, a deviation relative to the reference's peak, moves by at most that bound (1 + error).
+    """
+    from tests.conftest import run_nomo
+    from tests.reference.conditioning import bar_kappa
+    from tests.tolerances import solve_bound
+
+    _, one, serial = studied
     path = _files(tmp_path)
-    with pytest.raises(InputError, match=r"simulates scenes \(modal\)"):
-        run_study(load_study(path), str(tmp_path / "out"), comm=TwoRanks(), parallel_variants=True)
-    assert not (tmp_path / "out").exists()
+    two = tmp_path / "two"
+    # a hang shows as subprocess.TimeoutExpired: the serial study takes ~20 s on this 2-core machine
+    proc = run_nomo(["study", path, "-o", two, "--parallel", "variants", "--json"], ranks=2, timeout=300)
+    parallel = json.loads(proc.stdout)
+    assert parallel["ranks"] == 2 and parallel["parallel_variants"] == 2 and parallel["failed"] == []
+    bound = 10 * 2 * solve_bound(bar_kappa(E=210e9, nu=0.3, **BAR))
+    for a, b in zip(serial["variants"], parallel["variants"]):
+        assert a["name"] == b["name"] and a["status"] == b["status"] == "ok"
+        assert abs(a["error"] - b["error"]) <= bound * (1 + a["error"]), (a["name"], a["error"], b["error"])
+    assert _variant(parallel, "modal")["cost"]["reduced_in_this_run"]          # group 1 reduced the body itself
+    for name in ("reference", "linear", "modal"):
+        h1 = np.asarray(json.loads((one / "variants" / f"{name}.json").read_text())["cases"]["tipload.toml"]
+                        ["histories"]["tip"])
+        h2 = np.asarray(json.loads((two / "variants" / f"{name}.json").read_text())["cases"]["tipload.toml"]
+                        ["histories"]["tip"])
+        assert h1.shape == h2.shape == (11, 6), name
+        for sl in (slice(0, 3), slice(3, 6)):          # translations and rotations, each against its own peak
+            assert np.abs(h1[:, sl] - h2[:, sl]).max() <= bound * np.abs(h1[:, sl]).max(), (name, sl)
+    assert (two / "runs" / "modal" / "results.h5").is_file() and (two / "table.md").is_file()

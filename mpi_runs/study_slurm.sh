@@ -11,6 +11,8 @@
 #   mpi_runs/run.sh RANKS study STUDY -o DIR --reference-only
 #   mpi_runs/run.sh RANKS study STUDY -o DIR --only NAME        (one per variant: nomo study STUDY --list)
 #   mpi_runs/run.sh 1 study STUDY -o DIR --collect
+# The same for every kind of study: a scene study's first step runs its reference levels until they
+# converge; a task of a scene variant reduces on its RANKS and simulates on rank 0.
 set -euo pipefail
 study=${1:?usage: $0 STUDY.toml DIR [RANKS]}; dir=${2:?usage: $0 STUDY.toml DIR [RANKS]}; ranks=${3:-1}
 here=$(cd "$(dirname "$0")/.." && pwd)

@@ -354,8 +354,10 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
 
     Collective. The reference runs on all ranks of ``comm``. With ``parallel_variants`` the ranks
     split into min(ranks, variants) groups and variant i runs on group i mod groups (a nodal
-    variant distributed over its group's ranks); the results meet on every rank before the
-    reports. The reference must succeed (a study without it has nothing to compare); a variant
+    variant distributed over its group's ranks, a scene variant's reductions on its group and its
+    simulation on the group's rank 0); the results meet on every rank before the reports. Every
+    rank starts PETSc and SLEPc before the split (reference.algebra.groups: their start and exit
+    are collective on COMM_WORLD, whichever group uses them). The reference must succeed (a study without it has nothing to compare); a variant
     that fails is recorded with its error and the rest still run. ``collect``: compute nothing, take
     every result from its file (a batch job's last step); a variant without one is reported missing.
     """

@@ -220,3 +220,56 @@ def test_a_scene_study_in_parallel_gives_the_serial_table_and_reports_a_failing_
         assert abs(ta - parallel["reference"]["cases"]["scene"]["latch_times"][k]) <= 2 * LATCH_TOL
     for name in ("table.md", "summary.json", "variants/stronger_spring_1.json", "variants/coarse.json"):
         assert (two / name).is_file(), name
+
+
+CRASH = """
+import os, sys, time
+from mpi4py import MPI
+import scenes.study.run as R
+from scenes.study.schema import load_study
+
+real = R._scene_study_run
+
+def crashing(study, v, out_dir, comm, say):
+    if v.name == "coarse":       # group 1 (rank 1) dies without a word once group 0's variant is on disk
+        done = R.variant_path(out_dir, "stronger spring 1")
+        deadline = time.monotonic() + 60
+        while not os.path.exists(done) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        os._exit(3)
+    return real(study, v, out_dir, comm, say)
+
+R._scene_study_run = crashing
+R.run_study(load_study(sys.argv[1]), sys.argv[2], comm=MPI.COMM_WORLD, parallel_variants=True)
+"""
+
+
+@pytest.mark.slow          # ~20 s on this 2-core machine; `make test-mpi` (-m mpi) runs it
+@pytest.mark.mpi
+def test_a_rank_that_dies_in_one_group_ends_the_job_and_a_rerun_computes_only_its_variant(tmp_path):
+    """`--parallel variants` on 2 ranks, the process of group 1 killing itself (os._exit, no MPI_Finalize) in
+    its scene variant after group 0 has written its own: mpirun ends the whole job with that exit status
+    and names the rank, nobody waits; the finished variants are whole files, and a rerun takes them from
+    there and computes only the one that died."""
+    import json
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT, _env, mpirun_prefix
+
+    path = _files(tmp_path)
+    out = tmp_path / "out"
+    script = tmp_path / "crash.py"
+    script.write_text(CRASH)
+    proc = subprocess.run(mpirun_prefix(2) + [sys.executable, str(script), path, str(out)], cwd=ROOT, env=_env(),
+                          capture_output=True, text=True, timeout=180)      # a hang: TimeoutExpired
+    assert proc.returncode == 3, (proc.returncode, proc.stderr[-2000:])
+    assert "Exit code:    3" in proc.stdout + proc.stderr
+    names = sorted(p.name for p in (out / "variants").iterdir())
+    assert names == ["reference_level_1.json", "reference_level_2.json", "stronger_spring_1.json"]
+    for p in (out / "variants").iterdir():
+        assert json.loads(p.read_text())["status"] == "ok"
+    summary = run_study(load_study(path), str(out), comm=MPI.COMM_WORLD)
+    assert summary["failed"] == []
+    assert {v["name"]: v["from_earlier_run"] for v in summary["variants"]} == {"stronger spring 1": True,
+                                                                            "coarse": False}

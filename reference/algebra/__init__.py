@@ -13,6 +13,7 @@ Modules (import them by name; nothing is imported here):
 * ``time_schemes``       Newmark and generalised-α coefficients and step formulas (numpy or PETSc)
 * ``symmetric_storage``  SBAIJ copies of symmetric AIJ matrices (faster products in the eigen solve)
 * ``eigen``              EigenProblem / EigenSolver: every SLEPc eigen solve of nomo
+* ``groups``             PETSc and SLEPc started on every rank before a job splits into groups of ranks
 """
 
-__all__ = ["constrained", "direct", "eigen", "newton", "options", "symmetric_storage", "time_schemes"]
+__all__ = ["constrained", "direct", "eigen", "groups", "newton", "options", "symmetric_storage", "time_schemes"]

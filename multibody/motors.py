@@ -36,6 +36,18 @@ from multibody.joints import Joint, RevoluteJoint
 PROFILES = ("smooth_step", "ramp")
 
 
+def profile_shape(profile: str, u: float) -> tuple[float, float, float]:
+    """s(u), s'(u), s''(u) on [0, 1] of a profile: "ramp" s = u, "smooth_step" s = 10u³ − 15u⁴ + 6u⁵.
+
+    Shared by the joint motors and the scenes' load ramps (a point force's ``time = {type =
+    "smooth_step", duration}``).
+    """
+    if profile == "ramp":
+        return u, 1.0, 0.0
+    return (u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
+
+
 class JointMotor(Joint):
     """Prescribed angle of a revolute joint (one rheonomic equation; see the module docstring)."""
 
@@ -109,10 +121,7 @@ class JointMotor(Joint):
     # ---------------------------------------------------------------- the profile
     def _s(self, u: float) -> tuple[float, float, float]:
         """s(u), s'(u), s''(u) of the profile on [0, 1]."""
-        if self.profile == "ramp":
-            return u, 1.0, 0.0
-        return (u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2,
-                60.0 * u * (1.0 - u) * (1.0 - 2.0 * u))
+        return profile_shape(self.profile, u)
 
     def _phase(self, t: float) -> float | None:
         u = (t - self.start) / self.duration

@@ -42,7 +42,7 @@ RIGID_KEYS = ("kind", "mass", "com", "inertia", "markers", "position", "orientat
 FLEX_KEYS = ("kind", "body", "modes", "set", "effects", "position", "orientation")
 JOINT_KEYS = ("name", "type", "body1", "marker1", "body2", "marker2", "axis", "components", "pin")
 COMPONENTS = ("x", "y", "z")
-TIME_FUNCTIONS = ("constant", "sine")
+TIME_FUNCTIONS = ("constant", "sine") + PROFILES   # a profile: the force rises 0 -> 1 over duration, then holds
 FORCE_KEYS = {
     "spring_damper": ("name", "type", "body1", "marker1", "body2", "marker2", "stiffness", "damping", "length"),
     "torsion_spring": ("name", "type", "joint", "stiffness", "damping", "angle0_deg"),
@@ -669,11 +669,18 @@ def _forces(src, items, bodies, ground_markers, joints, t_end) -> tuple[Force, .
             p["marker"] = _marker(src, f"{where} marker", t["body"], t.get("marker"), bodies, {})
             p["force"] = _vec3(src, f"{where} force", t["force"])
             tf = t.get("time", {"type": "constant"})
-            _known(src, tf, ("type", "frequency_hz", "phase_deg"), f"{where} time")
+            _known(src, tf, ("type", "frequency_hz", "phase_deg", "duration"), f"{where} time")
             if tf.get("type") not in TIME_FUNCTIONS:
                 raise InputError(f"{src}: {where} time.type = {tf.get('type')!r}: must be one of "
-                                 f"{', '.join(TIME_FUNCTIONS)} (sine: force·sin(2π f t + phase))")
-            if tf["type"] == "sine":
+                                 f"{', '.join(TIME_FUNCTIONS)} (sine: force·sin(2π f t + phase); smooth_step, "
+                                 "ramp: force·s(t/duration), held after duration)")
+            if tf["type"] in PROFILES:
+                if set(tf) != {"type", "duration"}:
+                    raise InputError(f"{src}: {where} time: type = \"{tf['type']}\" takes duration = s (the "
+                                     "length of the rise) and no other keys")
+                p["time"] = {"type": tf["type"],
+                             "duration": _number(src, f"{where} time.duration", tf["duration"], positive=True)}
+            elif tf["type"] == "sine":
                 p["time"] = {"type": "sine",
                              "frequency_hz": _number(src, f"{where} time.frequency_hz", tf.get("frequency_hz"),
                                                      positive=True),

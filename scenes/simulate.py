@@ -248,6 +248,11 @@ def build_system(scene: Scene, modal_paths: dict) -> Setup:
             if tf["type"] == "sine":
                 om, ph = 2.0 * math.pi * tf["frequency_hz"], math.radians(tf["phase_deg"])
                 fn = (lambda t, F=F, om=om, ph=ph: F * math.sin(om * t + ph))
+            elif tf["type"] in ("smooth_step", "ramp"):
+                from multibody.motors import profile_shape
+
+                fn = (lambda t, F=F, kind=tf["type"], T=tf["duration"]:
+                      F * profile_shape(kind, min(max(t / T, 0.0), 1.0))[0])
             else:
                 fn = (lambda t, F=F: F)
             el = MarkerLoad(f.name, bodies[p["body"]].marker(p["marker"]), force=fn)

@@ -169,6 +169,8 @@ def summarise(study, results: dict, *, wall_s: float, ranks: int) -> dict:
             entry["error_message"] = r.get("error")
             variants.append(entry)
             continue
+        if "settle" in r:                         # quasi-static runs: how far each still moved at its end
+            entry["settle"] = {**r["settle"], "by_case": {case: c.get("settle") for case, c in r["cases"].items()}}
         errs, by_case = {}, {}
         try:
             for case, c in r["cases"].items():
@@ -406,6 +408,13 @@ def closing_lines(summary: dict) -> list[str]:
                      + ("within it" if b["error_met"] else
                         f"larger by a factor {100 * b['error'] / b['paper_error_percent']:.3g}"))
         lines.append(line)
+    settled = [e for e in summary.get("variants", []) if e.get("settle")]
+    if settled:
+        worst = max(settled, key=lambda e: e["settle"]["largest"])
+        st = worst["settle"]
+        lines.append(f"Quasi-static variants ({len(settled)}: the end state of a load ramp and hold in a scene): every "
+                     f"run settled: over the last {st['window']:g} s of each run the points moved by at most "
+                     f"{st['largest']:.2g} of their end motion ({worst['name']}; tolerance {st['tolerance']:g})")
     tr = summary.get("a_priori_tracking") or {}
     rho = {m: r for m, r in (tr.get("rho") or {}).items() if r is not None}
     if rho:

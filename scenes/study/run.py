@@ -5,6 +5,7 @@
         nodal variant: each case re-run with the variant's analysis     -> out_dir/variants/<name>.json
         modal variant: the body reduced once (cached by content hash in out_dir/cache/), then each case
                        solved on the reduced body (multibody.statics)   -> out_dir/variants/<name>.json
+                       or, with ``scenes``, each case run as a quasi-static scene (its end state, shown settled)
         the table, the Pareto plot and summary.json (scenes.study.report)
 
 Each variant's result is written atomically as it completes, with the content hash of its inputs
@@ -30,7 +31,7 @@ from core.parallel import run_on_root
 from scenes.plan import cache_entry_state, content_hash, file_text, modal_data_key
 from scenes.study.memory import PeakMemory
 
-__all__ = ["RESULT_SCHEMA", "run_study", "slug", "variant_path"]
+__all__ = ["RESULT_SCHEMA", "run_study", "settle_residual", "slug", "variant_path"]
 
 RESULT_SCHEMA = "nomo-study-variant/1"
 
@@ -188,6 +189,40 @@ def _a_priori(data) -> dict:
             "kinds": {k: int(sum(1 for x in data.kinds if x == k)) for k in sorted(set(data.kinds))}}
 
 
+def _simulate_points(study, scene_path: str, over: dict, body_over: dict, run_dir: str, out_dir: str, comm, say):
+    """Simulate ``scene_path`` with ``over`` (scene) and ``body_over`` (its flexible body), the study's points as
+    markers of its one flexible body in six components; into ``run_dir``, the modal data cached in out_dir/cache/.
+
+    Collective. Returns (run, times, histories {point: (n, 6)}, the modal data artefact, whether it was reduced
+    in this run): the times and histories on every rank.
+    """
+    from scenes.plan import make_plan
+    from scenes.run import run_scene
+    from scenes.simulate import load_scene_with
+
+    scene = load_scene_with(scene_path, over, body_over)
+    body = next(b.name for b in scene.bodies.values() if b.kind == "flexible")
+    over = {**over, "output.markers": [{"marker": f"{body}.{p}", "quantities": ["x", "y", "z", "rx", "ry", "rz"]}
+                                       for p in study.points]}
+    cache = os.path.join(out_dir, "cache")
+    plan = make_plan(load_scene_with(scene_path, over, body_over), None, cache)
+    art = next(b.modal_data for b in plan.bodies if b.kind == "flexible")
+    reduced_now = not art.cached
+    run_on_root(comm, lambda: os.makedirs(os.path.dirname(run_dir), exist_ok=True), what=f"creating {run_dir}")
+    run = run_scene(scene_path, run_dir, comm=comm, cache=cache, overrides=over, body_overrides=body_over,
+                    plots=False, progress=lambda msg: say(f"    {msg}"))
+    held = run.outcome
+
+    def collect():
+        res = held.result
+        hist = {p: np.column_stack([np.asarray(res.outputs[f"{body}.{p}.{q}"], float)
+                                    for q in ("x", "y", "z", "rx", "ry", "rz")]) for p in study.points}
+        return [float(t) for t in res.t], hist
+
+    times, hist = run_on_root(comm, collect, what=f"the histories of {scene_path}")
+    return run, times, hist, art, reduced_now
+
+
 def _scene_variant(study, variant, out_dir: str, comm, say) -> dict:
     """A transient study's modal variant: its scene simulated over the study's window (`nomo simulate`).
 
@@ -200,48 +235,90 @@ def _scene_variant(study, variant, out_dir: str, comm, say) -> dict:
     from multibody.statics import modal_static
     from reduction.modal_data import read_modal_data
     from reference.case import load_case
-    from scenes.plan import make_plan
-    from scenes.run import run_scene
-    from scenes.simulate import load_scene_with
 
     case = load_case(study.cases[0], {**study.reference_overrides, **_window(study)})
     dt, t_end = float(case.options["dt"]), float(case.options["t_end"])
     over = {"scene.t_end": t_end, "solver.dt": dt, "output.dt": dt, **variant.scene_overrides}
-    scene = load_scene_with(variant.scene, over, variant.overrides)
-    body = next(b.name for b in scene.bodies.values() if b.kind == "flexible")
-    over["output.markers"] = [{"marker": f"{body}.{p}", "quantities": ["x", "y", "z", "rx", "ry", "rz"]}
-                              for p in study.points]
-    cache = os.path.join(out_dir, "cache")
-    plan = make_plan(load_scene_with(variant.scene, over, variant.overrides), None, cache)
-    art = next(b.modal_data for b in plan.bodies if b.kind == "flexible")
-    reduced_now = not art.cached
-    runs = os.path.join(out_dir, "runs")
-    run_on_root(comm, lambda: os.makedirs(runs, exist_ok=True), what=f"creating {runs}")
-    run = run_scene(variant.scene, os.path.join(runs, slug(variant.name)),
-                    comm=comm, cache=cache, overrides=over, body_overrides=variant.overrides, plots=False,
-                    progress=lambda msg: say(f"    {msg}"))
-    held = run.outcome
+    run, times, hist, art, reduced_now = _simulate_points(study, variant.scene, over, variant.overrides,
+                                                          os.path.join(out_dir, "runs", slug(variant.name)),
+                                                          out_dir, comm, say)
 
-    def collect():
-        res = held.result
-        hist = np.column_stack([np.asarray(res.outputs[f"{body}.{p}.{q}"], float)
-                                for p in study.points for q in ("x", "y", "z", "rx", "ry", "rz")])
+    def static():
         data = read_modal_data(art.path)
         st = modal_static(data, case.supports, case.loads, source=study.cases[0])
-        return {"times": [float(t) for t in res.t],
-                "histories": {p: hist[:, 6 * k:6 * k + 6].tolist() for k, p in enumerate(study.points)},
-                "static": _motions(st.motions, study.points),
-                "motions": {p: hist[-1, 6 * k:6 * k + 6].tolist() for k, p in enumerate(study.points)}}, \
-            _a_priori(data)
+        return _motions(st.motions, study.points), _a_priori(data)
 
-    hist, apriori = run_on_root(comm, collect, what=f"the histories of {variant.name}")
+    st, apriori = run_on_root(comm, static, what=f"the static completeness of {variant.name}")
     c = run.summary.get("counters", {})
     name = os.path.basename(study.cases[0])
     cost = {"once_s": run.reduction_s, "per_run_s": float(run.summary["wall_s"]), "n_modes": apriori["n_modes"],
             "reduced_in_this_run": reduced_now, "modal_data": art.path, "steps": int(c.get("steps", 0)),
             "newton_iterations": int(c.get("newton_iterations", 0))}
-    return {"cases": {name: {**hist, "run_s": cost["per_run_s"]}}, "cost": cost, "a_priori": apriori,
+    case_out = {"times": times, "histories": {p: h.tolist() for p, h in hist.items()}, "static": st,
+                "motions": {p: h[-1].tolist() for p, h in hist.items()}, "run_s": cost["per_run_s"]}
+    return {"cases": {name: case_out}, "cost": cost, "a_priori": apriori,
             "scene_results": run.summary.get("files", [])}
+
+
+def settle_residual(times, histories: dict, window: float) -> float:
+    """How far a quasi-static run still moved at its end: over the last ``window`` s, the largest of
+    max_t ‖u(t) − u(t_end)‖ / ‖u(t_end)‖ (translations) and the same for the rotations, over the points.
+
+    A run whose residual is below the study's tolerance has reached its static end state to that
+    fraction (the end state's own motion is the measure's unit, as for the vector errors).
+    """
+    t = np.asarray(times, float)
+    inside = t >= t[-1] - window * (1.0 + 1e-9)
+    worst = 0.0
+    for h in histories.values():
+        h = np.asarray(h, float)
+        end = h[-1]
+        for sl in (slice(0, 3), slice(3, 6)):
+            size = float(np.linalg.norm(end[sl]))
+            if size > 0.0:
+                worst = max(worst, float(np.max(np.linalg.norm(h[inside, sl] - end[sl], axis=1))) / size)
+    return worst
+
+
+def _quasi_static_variant(study, variant, out_dir: str, comm, say) -> dict:
+    """A static study's modal variant run as quasi-static scenes: one scene per case, simulated as written
+    (its load ramp, hold and damping), the end state compared; the variant fails if a run has not settled.
+
+    The scene's flexible body takes the variant's [modes] and body-file overrides, the scene its
+    ``effects``; each run goes to out_dir/runs/<variant>/<case>/. ``settle`` per case: the residual
+    motion over the study's settle window (settle_residual), which must be below its tolerance.
+    """
+    from core.errors import NumericalError
+    from reduction.modal_data import read_modal_data
+
+    cases, once, per_run, steps, newton, reduced, art = {}, 0.0, 0.0, 0, 0, False, None
+    window, tol = study.settle["window"], study.settle["tolerance"]
+    for case_path, scene_path in zip(study.cases, variant.scenes):
+        name = os.path.basename(case_path)
+        say(f"  {name}: quasi-static run of {os.path.basename(scene_path)}")
+        run_dir = os.path.join(out_dir, "runs", slug(variant.name), slug(os.path.splitext(name)[0]))
+        run, times, hist, art, now = _simulate_points(study, scene_path, dict(variant.scene_overrides),
+                                                      variant.overrides, run_dir, out_dir, comm, say)
+        residual = settle_residual(times, hist, window)
+        if not residual < tol:
+            raise NumericalError(f"{variant.name}: the quasi-static run of {scene_path} for {name} has not settled: "
+                                 f"over its last {window:g} s the points still moved by {residual:.2e} of their end "
+                                 f"motion (outputs.settle.tolerance = {tol:g}); hold the load longer (a later "
+                                 "[scene] t_end) or damp the scene more")
+        c = run.summary.get("counters", {})
+        wall = float(run.summary["wall_s"])
+        cases[name] = {"motions": {p: h[-1].tolist() for p, h in hist.items()}, "run_s": wall, "settle": residual,
+                       "t_end": float(times[-1])}
+        once += run.reduction_s
+        per_run += wall
+        steps += int(c.get("steps", 0))
+        newton += int(c.get("newton_iterations", 0))
+        reduced = reduced or now
+    apriori = run_on_root(comm, lambda: _a_priori(read_modal_data(art.path)), what=f"the modes of {variant.name}")
+    cost = {"once_s": once, "per_run_s": per_run, "n_modes": apriori["n_modes"], "reduced_in_this_run": reduced,
+            "modal_data": art.path, "steps": steps, "newton_iterations": newton}
+    return {"cases": cases, "cost": cost, "a_priori": apriori,
+            "settle": {"window": window, "tolerance": tol, "largest": max(c["settle"] for c in cases.values())}}
 
 
 # ------------------------------------------------------------------------------- scene studies
@@ -419,6 +496,9 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
             inputs = {"kind": "modal", **common, "overrides": v.overrides, "body": file_text(v.body)}
             if v.scene is not None:
                 inputs.update({"scene": file_text(v.scene), "scene_overrides": v.scene_overrides})
+            if v.scenes:                      # quasi-static runs: their scenes, and the settling they must show
+                inputs.update({"scenes": [file_text(x) for x in v.scenes], "scene_overrides": v.scene_overrides,
+                               "settle": study.settle})
         h = _hash(inputs)
         stored = _cached(path, h)
         if stored is not None:
@@ -450,6 +530,8 @@ def _run_entries(study, entries, first: int, out_dir: str, comm, case_texts: dic
                 result.update(_scene_study_run(study, v, out_dir, comm, say))
             elif v.scene is not None:
                 result.update(_scene_variant(study, v, out_dir, comm, say))
+            elif v.scenes:
+                result.update(_quasi_static_variant(study, v, out_dir, comm, say))
             else:
                 result.update(_modal_variant(study, v, out_dir, comm, say))
             result["status"] = "ok"

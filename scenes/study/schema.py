@@ -47,6 +47,11 @@ KINDS = ("nodal", "modal")
 NODAL_KEYS = ("kind", "analysis", "set")
 MODAL_KEYS = ("kind", "body", "modes", "set", "paper_error_percent")
 SCENE_MODAL_KEYS = ("kind", "scene", "modes", "set", "effects", "dt", "paper_error_percent")
+QUASI_STATIC_KEYS = ("kind", "scenes", "modes", "set", "effects", "paper_error_percent")
+#: [outputs] settle of a static study: the last ``window`` s of each quasi-static run, over which the points'
+#: motion may change by at most ``tolerance`` (a fraction of the end state's, as the vector errors) — the
+#: evidence that the run's end state is the static equilibrium
+SETTLE_DEFAULTS = {"window": 0.1, "tolerance": 1e-4}
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,7 @@ class Variant:
     scene_overrides: dict = field(default_factory=dict)
     paper_error: float | None = None
     scene_variant: str | None = None      # scene study: the scene's [variants.NAME] it runs (None: as written)
+    scenes: tuple = ()                    # modal, static study: one quasi-static scene per case (absolute paths)
 
 
 @dataclass(frozen=True)
@@ -91,6 +97,7 @@ class Study:
     levels: tuple = ()                # scene study: the reference's refinement levels (Variants), coarse to fine
     tolerance: float | None = None    # scene study: the change between two levels that counts as converged
     scene_outputs: dict = field(default_factory=dict)   # scene study: markers, latch_times, cable_forces, hinge_spread
+    settle: dict = field(default_factory=lambda: dict(SETTLE_DEFAULTS))   # static study: quasi-static runs' settling
 
     def without_variants(self) -> "Study":
         """The study with its reference only (``--reference-only``: a batch job's first step)."""
@@ -176,7 +183,7 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
     if not isinstance(out, dict):
         raise InputError(f"{src}: missing [outputs] table: give points = [\"INTERFACE\", ...], the interfaces whose "
                          "motions are compared")
-    known_keys(src, out, ("points", "t_end"), "[outputs]")
+    known_keys(src, out, ("points", "t_end", "settle"), "[outputs]")
     points = out.get("points")
     if not isinstance(points, list) or not points or not all(isinstance(p, str) for p in points):
         raise InputError(f"{src}: outputs.points = {points!r}: give a list of interface names, e.g. points = [\"p20\"]")
@@ -197,6 +204,7 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
         if isinstance(case_t, (int, float)) and t_end > case_t * (1 + 1e-12):
             raise InputError(f"{src}: outputs.t_end = {t_end} s is after the case's t_end = {case_t} s; give at "
                              "most the case's (the window is cut from it)")
+    settle = _settle(src, out, kind)
     window = {"analysis.t_end": t_end} if t_end is not None else {}
     if window:
         for c, _ in parsed:
@@ -248,6 +256,9 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
         if kind == "transient":
             variants.append(_scene_variant(src, base, where, name, t, over, paper, parsed[0], points))
             continue
+        if "scenes" in t:
+            variants.append(_quasi_static_variant(src, base, where, name, t, over, paper, parsed, points, settle))
+            continue
         known_keys(src, t, MODAL_KEYS, where)
         body = t.get("body")
         if not isinstance(body, str):
@@ -261,7 +272,86 @@ def parse_study(raw: dict, source: str = "study", text: str = "") -> Study:
         _check_body_fits(src, where, f"body '{body}'", bf, parsed, points)
         variants.append(Variant(name, "modal", body=body_path, overrides=over, paper_error=paper))
     title = str(raw.get("title", os.path.splitext(os.path.basename(src))[0]))
-    return Study(src, title, tuple(cases), tuple(points), tuple(variants), text, kind, ref_over, t_end, speedup)
+    return Study(src, title, tuple(cases), tuple(points), tuple(variants), text, kind, ref_over, t_end, speedup,
+                 settle=settle)
+
+
+def _settle(src, out, kind) -> dict:
+    """[outputs] settle = {window = s, tolerance = fraction} of a static study (defaults SETTLE_DEFAULTS)."""
+    arg = out.get("settle", {})
+    if arg and kind != "static":
+        raise InputError(f"{src}: outputs.settle is the settling check of a static study's quasi-static runs; this "
+                         "study is transient: remove it")
+    if not isinstance(arg, dict):
+        raise InputError(f"{src}: outputs.settle = {arg!r}: give a table, e.g. settle = {{window = 0.1, tolerance = "
+                         "1e-4}} (the last window s of each quasi-static run may change the points' motion by at "
+                         "most tolerance of the end state's)")
+    known_keys(src, arg, tuple(SETTLE_DEFAULTS), "outputs.settle")
+    return {k: _number(src, "outputs.settle", k, arg.get(k, d)) for k, d in SETTLE_DEFAULTS.items()}
+
+
+def _quasi_static_variant(src, base, where, name, t, body_over, paper, parsed, points, settle) -> Variant:
+    """A static study's modal variant run as quasi-static scenes: ``scenes``, one per reference case, in order.
+
+    Each scene models its case (the case's supports as joints, its loads as point forces that rise
+    and are then held); the variant's modes and body-file overrides go to the scene's one flexible
+    body, ``effects`` replace the scene's. Checked here: every scene reads with those overrides, has
+    one flexible body whose interfaces fit its case, lasts longer than the settle window, and holds
+    its loads constant over that window (a load still changing there is no static load case).
+    """
+    from scenes.simulate import load_scene_with
+
+    known_keys(src, t, QUASI_STATIC_KEYS, where)
+    arg = t["scenes"]
+    if (not isinstance(arg, list) or len(arg) != len(parsed) or not all(isinstance(x, str) for x in arg)):
+        raise InputError(f"{src}: {where} scenes = {arg!r}: give one quasi-static scene file per reference case, in "
+                         f"the order of reference.cases ({', '.join(c for c, _ in parsed)}), relative to the study "
+                         "file")
+    scene_over = {}
+    if "effects" in t:
+        eff = t["effects"]
+        if not isinstance(eff, list) or not all(isinstance(e, str) for e in eff):
+            raise InputError(f"{src}: {where} effects = {eff!r}: give the scenes' effects as a list, e.g. "
+                             "[\"flexibility\", \"geometric_stiffening\"]")
+        scene_over["scene.effects"] = list(eff)
+    paths, body_file = [], None
+    for arg_k, case_entry in zip(arg, parsed):
+        path = os.path.normpath(os.path.join(base, arg_k))
+        if not os.path.isfile(path):
+            raise InputError(f"{src}: {where} scenes names '{arg_k}', which does not exist (resolved: {path})")
+        try:
+            sc = load_scene_with(path, scene_over, body_over)
+        except InputError as exc:
+            raise InputError(f"{src}: {where} scene '{arg_k}': {exc}") from None
+        flexible = [b for b in sc.bodies.values() if b.kind == "flexible"]
+        if len(flexible) != 1:
+            raise InputError(f"{src}: {where} scene '{arg_k}' has {len(flexible)} flexible bodies; a static study "
+                             "compares the points of one flexible body: give a scene with exactly one")
+        body = flexible[0]
+        _check_body_fits(src, where, f"the body file of scene '{arg_k}' body '{body.name}'", body.resolved_file,
+                         [case_entry], points)
+        if body_file is not None and body.body_file != body_file:
+            raise InputError(f"{src}: {where} scenes use different body files ({body_file}, {body.body_file}); a "
+                             "variant is one reduced body: give scenes of the same body file")
+        body_file = body.body_file
+        t_end = float(sc.t_end)
+        if not t_end > settle["window"]:
+            raise InputError(f"{src}: {where} scene '{arg_k}' ends at t_end = {t_end:g} s, within the settle window "
+                             f"of {settle['window']:g} s (outputs.settle.window); give the scene a longer hold, or a "
+                             "shorter window")
+        for f in sc.forces:
+            if f.type != "point_force":
+                continue
+            tf = f.params["time"]
+            held = tf["type"] == "constant" or (tf["type"] != "sine" and tf["duration"] <= t_end - settle["window"])
+            if not held:
+                raise InputError(f"{src}: {where} scene '{arg_k}': force '{f.name}' (time {tf}) is not constant over "
+                                 f"the settle window (the last {settle['window']:g} s before t_end = {t_end:g} s); a "
+                                 "quasi-static run raises its loads and then holds them: give time = {type = "
+                                 "\"smooth_step\", duration = s} ending before the window")
+        paths.append(path)
+    return Variant(name, "modal", body=body_file, overrides=body_over, scene_overrides=scene_over, paper_error=paper,
+                   scenes=tuple(paths))
 
 
 def _check_body_fits(src, where, what, bf, parsed, points) -> None:

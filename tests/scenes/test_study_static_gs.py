@@ -177,3 +177,17 @@ def test_bad_quasi_static_variants_are_named_before_any_work(tmp_path):
         load_study(_files(tmp_path, study=STUDY.replace('scenes = ["bar_qs.toml"]\nset', 'scenes = []\nset', 1)))
     with pytest.raises(InputError, match="outputs.settle"):
         load_study(_files(tmp_path, study=STUDY.replace("window = 0.01", "width = 0.01")))
+
+
+def test_a_load_ramp_needs_its_duration(tmp_path):
+    """time = {type = "smooth_step"} without duration (or with a sine's keys) is named with the fix."""
+    from scenes.simulate import load_scene_with
+
+    _files(tmp_path)
+    for bad in ('time = {type = "smooth_step"}', 'time = {type = "ramp", duration = 0.05, frequency_hz = 2.0}'):
+        (tmp_path / "bad.toml").write_text(SCENE.replace('time = {type = "smooth_step", duration = 0.05}', bad))
+        with pytest.raises(InputError, match="takes duration = s"):
+            load_scene_with(str(tmp_path / "bad.toml"))
+    with pytest.raises(InputError, match="time.duration"):
+        (tmp_path / "bad.toml").write_text(SCENE.replace("duration = 0.05", "duration = -1.0"))
+        load_scene_with(str(tmp_path / "bad.toml"))

@@ -25,7 +25,7 @@ import traceback
 
 import numpy as np
 
-from core.errors import InputError, NomoError
+from core.errors import InputError, NomoError, NumericalError
 from core.files import atomic_file
 from core.parallel import run_on_root
 from scenes.plan import cache_entry_state, content_hash, file_text, modal_data_key
@@ -288,7 +288,6 @@ def _quasi_static_variant(study, variant, out_dir: str, comm, say) -> dict:
     ``effects``; each run goes to out_dir/runs/<variant>/<case>/. ``settle`` per case: the residual
     motion over the study's settle window (settle_residual), which must be below its tolerance.
     """
-    from core.errors import NumericalError
     from reduction.modal_data import read_modal_data
 
     cases, once, per_run, steps, newton, reduced, art = {}, 0.0, 0.0, 0, 0, False, None

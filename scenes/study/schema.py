@@ -21,6 +21,11 @@ case on the reduced body (multibody.statics.modal_static). Everything is checked
 work, with errors that name the file, the key, the value and the fix; parsing needs neither PETSc
 nor DOLFINx. docs/studies.md documents the schema.
 
+A static study's modal variant may instead give ``scenes`` (one quasi-static scene per case: the
+case's supports as joints, its loads raised and then held): each case is then run through the
+integrator with the variant's modes, overrides and ``effects`` (geometric stiffening, second-order
+terms), its end state compared once the run shows it has settled ([outputs] settle).
+
 A **transient study** has transient reference cases (one case: the scene models it) and compares
 time histories of the points' motions: [reference] set = {"analysis.nonlinear" = true} makes the
 case's linear transient a geometrically nonlinear reference; nodal variants re-run the case with
@@ -63,7 +68,10 @@ class Variant:
     body:      modal, static study: the body file (absolute path)
     overrides: nodal: case-file overrides; modal: body-file overrides, ``modes`` included as "modes"
     scene:     modal, transient study: the scene file it simulates (absolute path)
-    scene_overrides: modal, transient study: the scene values it sets ({dotted key: value}: effects, solver.dt)
+    scene_overrides: modal, transient study or quasi-static: the scene values it sets ({dotted key: value}:
+               effects, solver.dt)
+    scenes:    modal, static study: the quasi-static scenes, one per reference case (absolute paths; () for a
+               modal static solve of ``body``)
     paper_error: the largest |error| in % the paper's Table 3 gives for this mode set (None: not in the paper)
     """
 

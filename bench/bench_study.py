@@ -48,10 +48,16 @@ def run(study, out, ranks, only):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--study", default=os.path.join(ROOT, "scenes", "library", "studies", "antiroll_bar_static.toml"))
-    p.add_argument("--only", nargs="+", metavar="VARIANT", help="these variants only (a shorter run)")
+    p.add_argument("--only", nargs="+", metavar="VARIANT",
+                   help="these variants only (default: every variant that simulates no scene)")
     p.add_argument("-o", "--output", default=os.path.join(ROOT, "out", "bench", "study"))
     args = p.parse_args(argv)
     from cli.system_info import format_info, system_info
+    from scenes.study.schema import load_study
+
+    if not args.only:       # the variants that simulate no scene: `--parallel variants` refuses scene runs
+        args.only = [v.name for v in load_study(args.study).variants if v.scene is None and not v.scenes
+                     and v.kind != "scene"]
 
     load = os.getloadavg()[0]
     print(f"nomo study benchmark: {os.path.relpath(args.study, ROOT)}, cores {os.cpu_count()}, load average {load:.2f}")

@@ -438,7 +438,7 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     from scenes.study.report import summarise, write_reports
 
     say = progress or (lambda msg: None)
-    scene_runs = [v.name for v in study.variants if v.scene is not None or v.kind == "scene"]
+    scene_runs = [v.name for v in study.variants if v.scene is not None or v.scenes or v.kind == "scene"]
     if parallel_variants and comm.size > 1 and scene_runs and not collect:
         # Measured: a scene simulated on a group's communicator writes every result and report, and then the
         # job does not finish (MPI finalisation waits); refused rather than left hanging in a batch job.

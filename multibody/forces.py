@@ -189,9 +189,16 @@ class RotationalSpringDamper:
             self.rest_angle = state.joint_angle(self.joint)
 
     def torque(self, t, state) -> float:
-        """τ = −k (φ − φ₀) − c φ̇ + τ₀ (N·m) on side 2 about the joint axis."""
-        return (-self.k * (state.joint_angle(self.joint) - self.rest_angle)
-                - self.c * state.joint_angle_rate(self.joint) + self.tau0)
+        """τ = −k (φ − φ₀) − c φ̇ + τ₀ (N·m) on side 2 about the joint axis (once per state: evaluate and
+        marker_loads read it)."""
+        memo = state.memo
+        tau = memo.get(id(self))
+        if tau is None:
+            tau = -self.k * (state.joint_angle(self.joint) - self.rest_angle) + self.tau0
+            if self.c:
+                tau -= self.c * state.joint_angle_rate(self.joint)
+            memo[id(self)] = tau
+        return tau
 
     def evaluate(self, t, state):
         """The generalized force (n_w,) of τ about the joint axis on side 2 and −τ on side 1."""

@@ -111,7 +111,45 @@ class GeometricStiffening:
     def matrix(self, L: np.ndarray) -> np.ndarray:
         """K_geo = Σ_j L_j K̂_j (m, m)."""
         self.calls += 1
-        return np.tensordot(L, self.matrices, axes=1)
+        return (L @ self._flat).reshape(self.n_modes, self.n_modes)
+
+    @property
+    def _flat(self) -> np.ndarray:
+        flat = self.__dict__.get("_flat_matrices")
+        if flat is None:
+            flat = self._flat_matrices = np.ascontiguousarray(self.matrices.reshape(len(self.cases), -1))
+        return flat
+
+    def gather_plan(self, plan, body: str):
+        """Index arrays that gather L from a system's interface-load array (System._interface_plan ``plan``:
+        slot of (body, interface) -> row; a row of 6 body-frame F, M), cached per plan."""
+        held = self.__dict__.get("_gather")
+        if held is not None and held[0] is plan:
+            return held[1]
+        slot = {k: s for s, k in enumerate(plan.keys)}
+        ik, iflat = [], []
+        for name, rows in self._iface_rows.items():
+            s = slot[(body, name)]
+            for k, c in rows:
+                ik.append(k)
+                iflat.append(6 * s + c)
+        g = tuple(np.array(v, dtype=int) for v in (
+            ik, iflat, [k for k, _ in self._acc], [i for _, i in self._acc], [k for k, _ in self._alpha],
+            [i for _, i in self._alpha], [k for k, _ in self._omega], [i for _, (i, _) in self._omega],
+            [j for _, (_, j) in self._omega]))
+        self._gather = (plan, g)
+        return g
+
+    def matrix_from(self, loads_flat, a0, alpha, omega, gather) -> np.ndarray:
+        """K_geo (m, m) from the flat interface-load array of a system and the body's a₀, α, ω (body frame),
+        gathered with ``gather`` (gather_plan): the same L as loads(), by index."""
+        ik, iflat, ak, ai, lk, li, ok, oi, oj = gather
+        L = np.empty(len(self.cases))
+        L[ik] = loads_flat[iflat]
+        L[ak] = a0[ai]
+        L[lk] = alpha[li]
+        L[ok] = omega[oi] * omega[oj]
+        return self.matrix(L)
 
     def buckling_factor(self, K: np.ndarray, L: np.ndarray) -> float:
         """Smallest μ > 0 with det(K + μ K_geo(L)) = 0 (inf if none): the load multiple that buckles the reduced model.

@@ -66,6 +66,10 @@ from multibody.step_control import StepController
 
 # Contraction of a fresh matrix's iteration above which it is rebuilt at the current iterate (full Newton).
 FULL_NEWTON_CONTRACTION = 0.25
+# A kept matrix is refreshed when its contraction exceeds twice that of a fresh one, at most this.
+REFRESH_CAP = 0.3
+# Factorised iteration matrices kept for the last step sizes (error control returns to output_dt / n).
+MATRICES_KEPT = 4
 
 
 def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float, float]:
@@ -131,7 +135,8 @@ class GeneralizedAlpha:
                                           self.alpha_m, self.alpha_f, self.gamma, self.beta)
         self.counters = Counters()
         self._lu = None
-        self._lu_h = None
+        self._lus: dict = {}
+        self._theta_fresh = 0.0
         self._refresh = True
         self.newton_constraint = 0.0
 
@@ -191,6 +196,7 @@ class GeneralizedAlpha:
                     KD[1][:, 6:, 6:] = g.D
             self._blocks.append((base[:, :, None], base[:, None, :], KD))
         self._lu = None
+        self._lus = {}
 
     # ================================================================ one step
     def _iteration_matrix(self, t, state, M_list, kgeo, cw, cx) -> None:
@@ -221,7 +227,7 @@ class GeneralizedAlpha:
             raise NumericalError(f"t = {t:.6g} s: the Newton iteration matrix is singular (pivot {info} of "
                                  f"{S.shape[0]}): redundant joints (e.g. two hinges on one line: make one spherical) "
                                  "or a body without mass or inertia")
-        self._lu, self._piv = lu, piv
+        self._lu, self._piv, self._Mt = lu, piv, S[:nw, :nw].copy()
 
     def _newton(self, h: float, fresh: bool):
         """One attempt at a step of size h from the current state; the new (x, w, ẇ, a, λ, θ) or None."""
@@ -259,7 +265,7 @@ class GeneralizedAlpha:
                 rc /= cx
             if (fresh and k == 0) or rebuild:
                 self._iteration_matrix(t1, state, M_list, kgeo, cw, cx)
-                self._lu_h = h
+                self._keep_matrix(h)
                 rebuild = False
             delta, info = lapack.dgetrs(self._lu, self._piv, res)
             c.newton_iterations += 1
@@ -295,10 +301,32 @@ class GeneralizedAlpha:
             err_prev = err
         return None
 
+    @staticmethod
+    def _size_key(h: float) -> int:
+        """Step sizes within a relative 1e-8 of each other share a matrix (a round-off difference is not
+        another size)."""
+        return round(math.log(h) * 1e8)
+
+    def _keep_matrix(self, h: float) -> None:
+        """Keep the factorised matrix just built for steps of size h (the last MATRICES_KEPT sizes)."""
+        lus = self._lus
+        lus.pop(self._size_key(h), None)
+        if len(lus) >= MATRICES_KEPT:
+            lus.pop(next(iter(lus)))
+        lus[self._size_key(h)] = (self._lu, self._piv, self._Mt)
+
     def _step(self, h: float) -> bool:
-        """Take one step of size h (refreshing the matrix once if needed); True if accepted."""
-        # a matrix built for another step size is refreshed (a round-off difference is not another size)
-        fresh = self._refresh or self._lu is None or abs(self._lu_h - h) > 1e-8 * h
+        """Take one step of size h (refreshing the matrix once if needed); True if accepted.
+
+        The factorised matrices of the last few step sizes are kept (error-controlled steps come back to
+        the same sizes: output_dt / n): a size met again reuses its matrix, unless a refresh is due.
+        """
+        if self._refresh:
+            self._lus.clear()
+        hit = self._lus.get(self._size_key(h))
+        fresh = hit is None
+        if hit is not None:
+            self._lu, self._piv, self._Mt = hit
         out = self._newton(h, fresh)
         if out is None and not fresh:
             fresh = True
@@ -311,7 +339,12 @@ class GeneralizedAlpha:
         self._last = (h, self.wd, self.lam)
         self.x, self.w, self.wd, self.a, self.lam, theta = out
         self.t = self.t + h
-        self._refresh = theta > self.refresh_contraction
+        # Refresh when the kept matrix contracts clearly worse than a fresh one did: a fresh matrix itself
+        # contracts by θ ~ 0.1 where the neglected terms (gyroscopic, λ ∂G/∂x) matter, so a fixed
+        # threshold below that would refactorise every step for nothing.
+        if fresh:
+            self._theta_fresh = theta
+        self._refresh = theta > max(self.refresh_contraction, min(REFRESH_CAP, 2.0 * self._theta_fresh))
         self.counters.steps += 1
         if not self._trial:
             self._record_size(h)
@@ -482,6 +515,7 @@ class GeneralizedAlpha:
                     self._event_values, stop = self._check_events(self._event_values)
                     if len(self.events) > n_events:
                         h = min(h, ctl.dt0)          # restart after an event as at the start
+                        ctl.reset_cap()
                     if monitor_every and n % monitor_every == 0:
                         self.monitor.check(self.accepted_state(), sys)
                     if stop:
@@ -505,7 +539,7 @@ class GeneralizedAlpha:
         if not self.system.n_c:
             return da
         rhs = np.zeros(self._S.shape[0])
-        rhs[:nw] = self._S[:nw, :nw] @ da
+        rhs[:nw] = self._Mt @ da                 # the mass block of the matrix the step used
         sol, _ = lapack.dgetrs(self._lu, self._piv, rhs)
         return sol[:nw]
 
@@ -524,6 +558,7 @@ class GeneralizedAlpha:
             if not ok:
                 c.rejected_steps += 1
                 halvings += 1
+                ctl.newton_failed(h)
                 if halvings > self.max_halvings or h <= ctl.dt_min * (1 + 1e-9):
                     raise ConvergenceError(
                         f"t = {self.t:.6g} s: Newton did not converge at h = {h:.3g} s (step halved "

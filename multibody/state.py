@@ -61,6 +61,7 @@ class State:
         self.wd = np.zeros_like(w) if wd is None else wd
         self.lam = np.zeros(system.n_c) if lam is None else lam
         self._A: list | None = None
+        self._A_flat = None
         self._mk: list | None = None
         self._joint_cache: dict = {}
         self._marker_cache: dict = {}
@@ -79,6 +80,7 @@ class State:
     # -------------------------------------------------------------- caches
     def _set_kinematics(self, A_list, mk_list) -> None:
         self._A, self._mk = A_list, mk_list
+        self._A_flat = None
         self._joint_cache = {}
         self._marker_cache = {}
         self.memo = {}
@@ -87,6 +89,13 @@ class State:
         if self._A is None:
             A_list, mk_list = self.system.kinematics(self.x, copy=True)
             self._A, self._mk = A_list, mk_list
+
+    def rotations_flat(self) -> np.ndarray:
+        """A (n_bodies, 3, 3) of all bodies, in group order (the system's flat body index)."""
+        if self._A_flat is None:
+            self._ensure()
+            self._A_flat = self._A[0] if len(self._A) == 1 else np.concatenate(self._A)
+        return self._A_flat
 
     # -------------------------------------------------------------- bodies
     def body(self, body) -> BodyState:

@@ -40,7 +40,10 @@ error is O(h³)), between ``dt_min`` and ``dt_max``; factors in [1, 1.25)
 keep h (every change of h refactorises the iteration matrix); the step is
 then cut so that equal steps land on the next output time (steps of 0.025 s
 for a wanted 0.03 s in 0.1 s intervals: the size repeats and the matrix is
-kept). A step that cannot meet the tolerance at ``dt_min`` is taken at
+kept). A step size at which Newton failed caps the sizes that follow at
+1/1.25 of it (the failure costs two iterations' worth of evaluations and
+a halving); after CAP_HOLD accepted steps the cap is raised by 25 %, and
+an event lifts it. A step that cannot meet the tolerance at ``dt_min`` is taken at
 ``dt_min`` and counted (``floor_steps``): the run never stalls, and the
 count says where the tolerance was not met.
 """
@@ -55,6 +58,7 @@ from core.errors import InputError
 SAFETY = 0.9            # the usual margin on the predicted optimal step
 FACTOR_MIN, FACTOR_MAX = 0.2, 2.0
 GROW_MIN = 1.25         # smallest growth worth a refactorisation
+CAP_HOLD = 100          # accepted steps before a Newton-failure cap is raised by GROW_MIN
 
 
 def error_constant(gamma: float, beta: float) -> float:
@@ -97,6 +101,16 @@ class StepController:
         self.c_e = error_constant(gamma, beta)
         self.modal_floor = float(modal_floor)
         self._scaled = None
+        self.reset_cap()
+
+    # ------------------------------------------------------------ Newton-failure cap
+    def reset_cap(self) -> None:
+        """No cap on the step size (at the start and after an event)."""
+        self.cap, self._cap_age = math.inf, 0
+
+    def newton_failed(self, h: float) -> None:
+        """Newton did not converge at step size h: cap the following sizes below it."""
+        self.cap, self._cap_age = min(self.cap, h / GROW_MIN), 0
 
     # ------------------------------------------------------------ scales
     def start(self, system, x: np.ndarray) -> None:
@@ -140,7 +154,11 @@ class StepController:
         f = self.factor(err)
         if 1.0 <= f < GROW_MIN:
             f = 1.0
-        return min(self.dt_max, max(self.dt_min, h * f))
+        if self.cap < math.inf:
+            self._cap_age += 1
+            if self._cap_age >= CAP_HOLD:
+                self.cap, self._cap_age = self.cap * GROW_MIN, 0
+        return max(self.dt_min, min(self.dt_max, self.cap, h * f))
 
     def fit(self, h: float, remaining: float) -> float:
         """The step to take: h cut so that equal steps reach the next output time ``remaining`` s away."""

@@ -40,6 +40,24 @@ class _JointBatch:
         self.k = len(self.joints)
 
 
+class _InterfacePlan:
+    """Where the interface loads of one constraint set come from (System._interface_plan)."""
+
+    def __init__(self):
+        self.keys: list = []             # slot -> (body name, interface)
+        self.touched: set = set()        # slots some joint side or force element loads
+        self.joint_sides: list = []      # (batch, side, joints on an interface (k,), their slots (k,))
+        self.force_slots: dict = {}      # id(force) -> slot per marker_loads entry (-1: not an interface)
+        self.name_flat: dict = {}        # body name -> index into the bodies of all groups, in group order
+        self._bodies = None
+
+    def slot_bodies(self) -> np.ndarray:
+        """The flat body index of every slot (n_slots,)."""
+        if self._bodies is None or len(self._bodies) != len(self.keys):
+            self._bodies = np.array([self.name_flat[k[0]] for k in self.keys], dtype=int)
+        return self._bodies
+
+
 class System:
     """Bodies, joints, force elements, events and gravity (m/s², inertial; None: off)."""
 
@@ -221,6 +239,7 @@ class System:
             g2 = -1 if j.marker2.body is None else self.body_location[id(j.marker2.body)][0]
             batches.setdefault((type(j), g1, g2), []).append(j)
         self.batches = []
+        self._iface_plan = None
         for (cls, g1, g2), js in batches.items():
             bt = _JointBatch(cls, js, g1, g2)
             bt.rows = np.array([self.joint_rows[id(j)] for j in js]).reshape(bt.k, bt.ne)
@@ -481,42 +500,91 @@ class System:
 
     def interface_loads(self, state: State, coeffs=None) -> dict:
         """{body name: {interface: (6,) F, M body frame}} from joint reactions and force elements' marker_loads."""
-        coeffs = self._last_coeffs if coeffs is None else coeffs
-        lam = state.lam
-        acc: dict = {}                    # (body name, interface) -> (6,) inertial F, M: rotated once per body
-        for bt, c1, c2 in coeffs:
-            L = lam[bt.rows]                                      # (k, ne)
-            for c, keys in ((c1, self._batch_interfaces(bt, 1)), (c2, self._batch_interfaces(bt, 2))):
-                if not any(keys):
-                    continue
-                r = np.einsum("kei,ke->ki", c, L)                  # minus the reactions (k, 6)
-                for i, key in enumerate(keys):
-                    if key is not None:
-                        v = acc.get(key)
-                        if v is None:
-                            acc[key] = -r[i]
-                        else:
-                            v -= r[i]
+        plan = self._interface_plan()
+        acc = self._interface_load_array(state, self._last_coeffs if coeffs is None else coeffs)
+        out: dict = {}
+        for s, (bname, iface) in enumerate(plan.keys):
+            if s in plan.touched:
+                out.setdefault(bname, {})[iface] = acc[s].copy()
+        return out
+
+    def _interface_plan(self):
+        """The interface slots of this layout: every (body, interface) a joint or force element loads.
+
+        Built once per constraint set (cleared by _build_constraints): per joint-batch side the joints
+        on an interface and their slots, per force element the slots of its marker_loads entries (in
+        the order it returns them), per slot the flat body index for its rotation.
+        """
+        plan = self.__dict__.get("_iface_plan")
+        if plan is not None:
+            return plan
+        plan = _InterfacePlan()
+        slot = {}
+
+        def slot_of(key):
+            if key is None:
+                return -1
+            if key not in slot:
+                slot[key] = len(plan.keys)
+                plan.keys.append(key)
+            return slot[key]
+
+        for bt in self.batches:
+            for side in (1, 2):
+                keys = self._batch_interfaces(bt, side)
+                sel = [i for i, k in enumerate(keys) if k is not None]
+                slots = [slot_of(keys[i]) for i in sel]
+                plan.touched.update(slots)
+                plan.joint_sides.append((bt, side, np.array(sel, dtype=int), np.array(slots, dtype=int)))
+        plan.slot_of = slot_of
+        plan.interface_key = self._interface_key
+        # interfaces a geometric-stiffening body reads get a slot even if nothing loads them yet
+        for b in self.kgeo_bodies:
+            for iface in b.geometric_stiffening.interfaces:
+                slot_of((b.name, iface))
+        offsets = np.cumsum([0] + [g.nb for g in self.groups])
+        plan.name_flat = {b.name: int(offsets[gi] + i) for b in self.bodies for gi, i in [self.body_location[id(b)]]}
+        self._iface_plan = plan
+        return plan
+
+    def _interface_load_array(self, state: State, coeffs) -> np.ndarray:
+        """(n_slots + 1, 6) body-frame F, M at every interface slot of _interface_plan (the last row: zero).
+
+        The joint reactions come from the coefficients of the evaluation (``coeffs``, aligned with the
+        batches); the force elements' marker_loads are read from ``state`` (they share its memo). The
+        inertial sums are rotated into the body frames once, all slots together.
+        """
+        plan = self._interface_plan()
+        t = state.t
+        entries = []
         for f in self.forces:
             ml = getattr(f, "marker_loads", None)
-            if ml is not None:
-                for mk, F, M in ml(state.t, state):
-                    key = self._interface_key(mk)
-                    if key is None:
-                        continue
-                    v = acc.get(key)
-                    if v is None:
-                        v = acc[key] = np.zeros(6)
-                    v[0:3] += F
-                    v[3:6] += M
-        out: dict = {}
-        rot: dict = {}
-        for (bname, iface), v in acc.items():
-            A = rot.get(bname)
-            if A is None:
-                A = rot[bname] = state.body(bname).A
-            out.setdefault(bname, {})[iface] = (v.reshape(2, 3) @ A).reshape(6)       # Aᵀ F, Aᵀ M
-        return out
+            if ml is None:
+                continue
+            loads = ml(t, state)
+            slots = plan.force_slots.get(id(f))
+            if slots is None or len(slots) != len(loads):
+                slots = [plan.slot_of(plan.interface_key(mk)) for mk, _, _ in loads]
+                plan.force_slots[id(f)] = slots
+                plan.touched.update(s for s in slots if s >= 0)
+            entries.append((slots, loads))
+        n = len(plan.keys)
+        acc = np.zeros((n + 1, 6))
+        lam = state.lam
+        by_batch = {id(bt): (c1, c2) for bt, c1, c2 in coeffs}
+        for bt, side, sel, slots in plan.joint_sides:
+            if sel.size:
+                c = by_batch[id(bt)][side - 1]
+                np.subtract.at(acc, slots, np.einsum("kei,ke->ki", c[sel], lam[bt.rows[sel]]))   # the reactions
+        if entries:                      # all marker loads at once: (entries, 6) rows added at their slots
+            slots = [s for sl, _ in entries for s in sl]
+            rows = np.array([np.concatenate((F, M)) for _, loads in entries for _, F, M in loads]).reshape(-1, 6)
+            np.add.at(acc, slots, rows)          # slot −1 is the last row, which is zeroed below
+            acc[-1] = 0.0
+        if n:
+            A = state.rotations_flat()[plan.slot_bodies()]              # (n, 3, 3)
+            acc[:n] = (acc[:n].reshape(n, 2, 3) @ A).reshape(n, 6)      # Aᵀ F, Aᵀ M
+        return acc
 
     def _interface_key(self, mk):
         """(body name, interface) of a marker on an interface, or None (the ground, a plain marker)."""
@@ -547,15 +615,27 @@ class System:
         return bs.A.T @ acc, wd[3:6].copy(), bs.omega.copy()
 
     def _geometric_stiffening(self, t, state, lam, coeffs, A_list, rw) -> dict:
-        loads = self.interface_loads(state, coeffs)
+        """Add K_geo(L) q to the modal rows of every body with the effect; {body name: K_geo}.
+
+        L per body: its interface loads (one array over all slots), a₀ = Aᵀ(v̇ − g), α = ω̇ and the
+        products ω_iω_j, gathered by index; K_geo = Σ_j L_j K̂_j is one product with the unit matrices.
+        """
+        plan = self._interface_plan()
+        acc = self._interface_load_array(state, coeffs).reshape(-1)
+        wd, w, x = state.wd, state.w, state.x
+        A_flat = state.rotations_flat()
         out = {}
         for b in self.kgeo_bodies:
-            a0, al, om = self.inertia_loads(b, state)
-            L = b.geometric_stiffening.loads(loads.get(b.name, {}), a0, al, om)
-            Kg = b.geometric_stiffening.matrix(L)
+            gs = b.geometric_stiffening
+            gather = gs.gather_plan(plan, b.name)
             _, ws = self.body_slices(b)
-            bs = state.body(b)
-            rw[ws.start + 6: ws.stop] += Kg @ bs.q
+            xs, _ = self.body_slices(b)
+            w0 = ws.start
+            acc0 = wd[w0:w0 + 3] if self.gravity is None else wd[w0:w0 + 3] - self.gravity
+            A = A_flat[plan.name_flat[b.name]]
+            om = w[w0 + 3:w0 + 6]
+            Kg = gs.matrix_from(acc, acc0 @ A, wd[w0 + 3:w0 + 6], om, gather)
+            rw[w0 + 6: ws.stop] += Kg @ x[xs.start + 7: xs.stop]
             out[b.name] = Kg
         return out
 

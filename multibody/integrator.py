@@ -640,10 +640,11 @@ class _Recorder:
             for k, v in sys.energy(state).items():
                 self.energy.setdefault(k, []).append(v)
         if sys.n_c:
-            g, G = sys.constraints(state.t, state.x)
+            kin = state.kinematics()
+            g, G = sys.constraints(state.t, state.x, kinematics=kin)
             gw = G @ state.w
             if any(getattr(j, "rheonomic", False) for j in sys.active_joints):
-                gw += sys._constraint_rate(state.t, state.x)
+                gw += sys._constraint_rate(state.t, state.x, kinematics=kin)
             self.max_g = max(self.max_g, float(np.abs(g).max()))
             self.max_gw = max(self.max_gw, float(np.abs(gw).max()))
 

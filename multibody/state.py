@@ -90,6 +90,11 @@ class State:
             A_list, mk_list = self.system.kinematics(self.x, copy=True)
             self._A, self._mk = A_list, mk_list
 
+    def kinematics(self):
+        """(A per group, marker kinematics per group) of this state (System.kinematics), computed once."""
+        self._ensure()
+        return self._A, self._mk
+
     def rotations_flat(self) -> np.ndarray:
         """A (n_bodies, 3, 3) of all bodies, in group order (the system's flat body index)."""
         if self._A_flat is None:

@@ -453,9 +453,10 @@ class System:
         p, Q, J = mk_list[gi]
         return p[idx], Q[idx] @ R, J[idx]
 
-    def constraints(self, t: float, x: np.ndarray, with_jacobian: bool = True):
-        """(g (n_c,), G (n_c, n_w)) at (t, x)."""
-        _, mk_list = self.kinematics(x)
+    def constraints(self, t: float, x: np.ndarray, with_jacobian: bool = True, kinematics=None):
+        """(g (n_c,), G (n_c, n_w)) at (t, x); ``kinematics``: (A_list, marker kinematics) of x if known
+        (State.kinematics()), else computed."""
+        _, mk_list = self.kinematics(x) if kinematics is None else kinematics
         g_all = np.zeros(self.n_c)
         G = np.zeros((self.n_c, self.n_w))
         for bt in self.batches:
@@ -578,8 +579,10 @@ class System:
                 np.subtract.at(acc, slots, np.einsum("kei,ke->ki", c[sel], lam[bt.rows[sel]]))   # the reactions
         if entries:                      # all marker loads at once: (entries, 6) rows added at their slots
             slots = [s for sl, _ in entries for s in sl]
-            rows = np.array([np.concatenate((F, M)) for _, loads in entries for _, F, M in loads]).reshape(-1, 6)
-            np.add.at(acc, slots, rows)          # slot −1 is the last row, which is zeroed below
+            loads = [ld for _, lds in entries for ld in lds]
+            np.add.at(acc[:, 0:3], slots, np.array([F for _, F, _ in loads]).reshape(-1, 3))
+            np.add.at(acc[:, 3:6], slots, np.array([M for _, _, M in loads]).reshape(-1, 3))
+            # slot −1 (not an interface) is the last row, which is zeroed below
             acc[-1] = 0.0
         if n:
             A = state.rotations_flat()[plan.slot_bodies()]              # (n, 3, 3)
@@ -734,10 +737,12 @@ class System:
                 return j.name
         return "?"
 
-    def _constraint_rate(self, t: float, x: np.ndarray) -> np.ndarray:
-        """∂g/∂t by a central difference (zero for scleronomic joints, which all built-in ones are)."""
+    def _constraint_rate(self, t: float, x: np.ndarray, kinematics=None) -> np.ndarray:
+        """∂g/∂t by a central difference at fixed x (zero for scleronomic joints): the kinematics of x are
+        computed once (or taken from ``kinematics``) for both sides."""
         eps = 1e-6 * max(1.0, abs(t))
-        return (self.constraints(t + eps, x, False)[0] - self.constraints(t - eps, x, False)[0]) / (2 * eps)
+        kin = self.kinematics(x) if kinematics is None else kinematics
+        return (self.constraints(t + eps, x, False, kin)[0] - self.constraints(t - eps, x, False, kin)[0]) / (2 * eps)
 
     def constraint_acceleration_term(self, t: float, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """γ with d²g/dt² = G ẇ + γ: the second derivative of g along x ∘ exp(s w) at time t + s (central difference).

@@ -46,8 +46,9 @@ class _InterfacePlan:
     def __init__(self):
         self.keys: list = []             # slot -> (body name, interface)
         self.touched: set = set()        # slots some joint side or force element loads
-        self.joint_sides: list = []      # (batch, side, joints on an interface (k,), their slots (k,))
+        self.joint_sides: list = []      # (batch, side, joints on an interface (k,), their slots (k,), unique)
         self.force_slots: dict = {}      # id(force) -> slot per marker_loads entry (-1: not an interface)
+        self.force_scatter: dict = {}    # entry counts per force -> (n_slots + 1, entries) 0/1 matrix
         self.name_flat: dict = {}        # body name -> index into the bodies of all groups, in group order
         self._bodies = None
 
@@ -536,7 +537,8 @@ class System:
                 sel = [i for i, k in enumerate(keys) if k is not None]
                 slots = [slot_of(keys[i]) for i in sel]
                 plan.touched.update(slots)
-                plan.joint_sides.append((bt, side, np.array(sel, dtype=int), np.array(slots, dtype=int)))
+                plan.joint_sides.append((bt, side, np.array(sel, dtype=int), np.array(slots, dtype=int),
+                                         len(set(slots)) == len(slots)))
         plan.slot_of = slot_of
         plan.interface_key = self._interface_key
         # interfaces a geometric-stiffening body reads get a slot even if nothing loads them yet
@@ -573,17 +575,27 @@ class System:
         acc = np.zeros((n + 1, 6))
         lam = state.lam
         by_batch = {id(bt): (c1, c2) for bt, c1, c2 in coeffs}
-        for bt, side, sel, slots in plan.joint_sides:
+        for bt, side, sel, slots, unique in plan.joint_sides:
             if sel.size:
                 c = by_batch[id(bt)][side - 1]
-                np.subtract.at(acc, slots, np.einsum("kei,ke->ki", c[sel], lam[bt.rows[sel]]))   # the reactions
-        if entries:                      # all marker loads at once: (entries, 6) rows added at their slots
-            slots = [s for sl, _ in entries for s in sl]
+                r = np.einsum("kei,ke->ki", c[sel], lam[bt.rows[sel]])          # minus the reactions (k, 6)
+                if unique:
+                    acc[slots] -= r
+                else:
+                    np.subtract.at(acc, slots, r)
+        if entries:                      # all marker loads at once: a 0/1 scatter matrix of the entries' slots
             loads = [ld for _, lds in entries for ld in lds]
-            np.add.at(acc[:, 0:3], slots, np.array([F for _, F, _ in loads]).reshape(-1, 3))
-            np.add.at(acc[:, 3:6], slots, np.array([M for _, _, M in loads]).reshape(-1, 3))
-            # slot −1 (not an interface) is the last row, which is zeroed below
-            acc[-1] = 0.0
+            key = (n,) + tuple(len(sl) for sl, _ in entries)
+            scatter = plan.force_scatter.get(key)
+            if scatter is None:
+                scatter = np.zeros((n + 1, len(loads)))
+                scatter[[sl for sls, _ in entries for sl in sls], np.arange(len(loads))] = 1.0
+                scatter[n] = 0.0                 # slot −1: not an interface
+                plan.force_scatter[key] = scatter
+            rows = np.empty((len(loads), 6))
+            rows[:, 0:3] = [F for _, F, _ in loads]
+            rows[:, 3:6] = [M for _, _, M in loads]
+            acc += scatter @ rows
         if n:
             A = state.rotations_flat()[plan.slot_bodies()]              # (n, 3, 3)
             acc[:n] = (acc[:n].reshape(n, 2, 3) @ A).reshape(n, 6)      # Aᵀ F, Aᵀ M

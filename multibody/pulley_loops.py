@@ -32,6 +32,8 @@ a positive angle, and the radii as they are.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from core.errors import InputError
@@ -118,10 +120,16 @@ class PulleyLoop:
         return a
 
     def _pull(self, state):
+        """(marker states of the pulleys, unit vector 1 -> 2, distance), once per state."""
+        key = (id(self), "pull")
+        hit = state.memo.get(key)
+        if hit is not None:
+            return hit
         m1, m2 = state.marker(self.pulley1), state.marker(self.pulley2)
         d = m2.position - m1.position
-        ell = float(np.linalg.norm(d))
-        return m1, m2, (d / ell if ell > 0 else np.zeros(3)), ell
+        ell = math.sqrt(float(d @ d))
+        out = state.memo[key] = (m1, m2, (d / ell if ell > 0 else np.zeros(3)), ell)
+        return out
 
     # ------------------------------------------------------------------ force element
     def evaluate(self, t, state):

@@ -3,6 +3,8 @@
 The solar-array wing deployment (scenes/library/solar_array_deployment.toml) on a coarse mesh of
 the default yoke and panel (body-file override ``mesh.size = 0.3``): the plan, the reductions it
 needs (cached in DIR/cache), the 500 s simulation (jump-out, motor from 250 s, latching near 360 s)
+with error-controlled steps (``solver.local_error_tol = 0.1``: docs/multibody.md; ``--fixed-step``
+takes the scene's fixed 10 ms step instead, the scene's own default)
 and its results in DIR: results.h5, outputs.csv, plots/*.png, summary.json, the deformed bodies
 every 5 s (fields.xdmf + fields.h5, for ParaView) and their animation (animation.mp4, or .gif where
 matplotlib finds no ffmpeg).
@@ -19,6 +21,10 @@ from core.console import Console
 DEMO_SCENE = "solar_array_deployment"
 DEMO_MESH_SIZE = 0.3     # m: coarse (the default meshes use 0.15); the deployment needs the modes, not stresses
 DEMO_FIELDS_DT = 5.0     # s between field frames: 101 frames of the 500 s run (a 10 s movie at 10 frames/s)
+# The local error tolerance of the demo's steps: on the default meshes it reproduces the latch times to
+# ~0.01 s and the peaks of hinge spread and cable forces to < 1 % of the fixed-step runs
+# (bench/bench_deployment.py --local-error-tol 0.1 --reference-dt 0.005 prints the comparison).
+DEMO_LOCAL_ERROR_TOL = 0.1
 
 
 def register(sub) -> None:
@@ -30,7 +36,18 @@ def register(sub) -> None:
     p.add_argument("--variant", metavar="NAME", help="one of the scene's model variants")
     p.add_argument("--fields-dt", type=float, metavar="S", help=f"time between the field and animation frames "
                                                                f"(default {DEMO_FIELDS_DT:g} s)")
+    p.add_argument("--local-error-tol", type=float, default=DEMO_LOCAL_ERROR_TOL, metavar="TOL",
+                   help=f"error-controlled steps with this local error tolerance (default {DEMO_LOCAL_ERROR_TOL:g})")
+    p.add_argument("--fixed-step", action="store_true", help="the scene's fixed step (10 ms) instead")
     p.set_defaults(run=run)
+
+
+def _overrides(args) -> dict:
+    """The scene overrides of the demo's options (t_end, the error-controlled step)."""
+    out = {} if args.t_end is None else {"t_end": args.t_end}
+    if not args.fixed_step:
+        out["solver.local_error_tol"] = args.local_error_tol
+    return out
 
 
 def run(args) -> int:
@@ -57,7 +74,7 @@ def run(args) -> int:
     comm.barrier()
     run = run_scene(path_for(DEMO_SCENE), out, comm=comm, variant=args.variant, cache=os.path.join(out, "cache"),
                     fields=fields,
-                    overrides={} if args.t_end is None else {"t_end": args.t_end},
+                    overrides=_overrides(args),
                     body_overrides={"mesh.size": DEMO_MESH_SIZE}, progress=con.progress, out_name=f"-o {out}")
     con.out(format_summary(run.summary, out))
     dfx = sys.modules.get("reference.dolfinx_compat")    # loaded only where a reduction ran

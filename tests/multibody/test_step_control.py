@@ -123,3 +123,50 @@ def test_a_tolerance_out_of_reach_runs_at_the_floor_and_says_so():
     assert c.floor_steps > 0 and c.error_rejections == 0        # at the floor a step is never rejected
     assert res.phases[-1]["floor_steps"] == c.floor_steps - res.phases[0]["floor_steps"]
     assert res.phases[-1]["floor_steps"] > 0.9 * res.phases[-1]["steps"]
+
+
+def test_a_newton_failure_caps_the_next_sizes_until_it_is_raised_or_an_event_lifts_it():
+    """The controller's cap after a Newton failure at h: the next sizes stay at or below h/1.25 however small
+    the error, the cap grows by 1.25 after CAP_HOLD accepted steps, and reset_cap (an event) lifts it."""
+    from multibody.step_control import CAP_HOLD, GROW_MIN
+
+    ctl = StepController(1e-3, 1e-3, 0.1)
+    assert ctl.next_size(0.01, 1e-9) == pytest.approx(0.02)          # no cap: the factor 2 of a tiny error
+    ctl.newton_failed(0.05)
+    sizes = [ctl.next_size(0.04, 1e-9) for _ in range(CAP_HOLD - 1)]
+    assert max(sizes) == pytest.approx(0.05 / GROW_MIN)
+    assert ctl.next_size(0.04, 1e-9) == pytest.approx(0.05)          # raised by 1.25 at the CAP_HOLD-th step
+    ctl.newton_failed(0.01)                                           # a lower failure lowers the cap
+    assert ctl.next_size(0.04, 1e-9) == pytest.approx(0.01 / GROW_MIN)
+    ctl.newton_failed(1e-6)                                           # never below the floor dt_min = 1e-6
+    assert ctl.next_size(0.04, 1e-9) == pytest.approx(ctl.dt_min)
+    ctl.reset_cap()
+    assert ctl.next_size(0.04, 1e-9) == pytest.approx(0.08)
+
+
+def _oscillator_run(monkeypatch=None):
+    from multibody import System, rigid_body
+    from multibody.forces import SpringDamper
+
+    body = rigid_body("m", 1.0, inertia=np.eye(3), markers={"c": (0, 0, 0)})
+    sys = System([body])
+    sys.add_force(SpringDamper("s", sys.ground.marker("o", (-1.0, 0, 0)), body.marker("c"), stiffness=4.0,
+                               free_length=1.0))
+    sys.set_initial(body, velocity=(0.05, 0, 0))
+    return GeneralizedAlpha(sys, 1e-3, rho_inf=0.9, tol=1e-12, monitor=None, output_every=100,
+                            local_error_tol=1e-6).run(6.0)
+
+
+def test_matrices_are_kept_per_step_size_and_the_run_is_unchanged(monkeypatch):
+    """A linear oscillator under error control: its steps return to the same sizes (0.1 s / n), so the kept
+    matrices are reused and the run refactorises on a small part of its steps; with nothing kept (every step
+    factorises afresh) the run is the same, since Newton meets tol = 1e-12 (of the 1 m scale) either way: the
+    same steps, and positions equal to 1e-9 m (1e3 × the tolerance over the ~10³ steps, far below the 1e-3 m
+    a wrong matrix or a missed refresh would leave at this tolerance)."""
+    kept = _oscillator_run()
+    monkeypatch.setattr(GeneralizedAlpha, "_keep_matrix", lambda self, h: None)
+    fresh = _oscillator_run()
+    assert fresh.counters.factorizations >= fresh.counters.steps
+    assert kept.counters.factorizations < 0.2 * kept.counters.steps, kept.counters
+    assert kept.counters.steps == fresh.counters.steps
+    assert np.abs(kept.x - fresh.x).max() < 1e-9

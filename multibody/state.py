@@ -161,15 +161,55 @@ class State:
     def joint_frames(self, joint):
         """(p1, F1, p2, F2): marker positions and joint frames (inertial) of both sides."""
         key = id(joint)
-        if key not in self._joint_cache:
+        hit = self._joint_cache.get(key)
+        if hit is None:
             m1, m2 = self.marker(joint.marker1), self.marker(joint.marker2)
-            self._joint_cache[key] = (m1, m2, m1.orientation @ joint.frame1, m2.orientation @ joint.frame2)
-        m1, m2, F1, F2 = self._joint_cache[key]
-        return m1.position, F1, m2.position, F2
+            hit = self._joint_cache[key] = (m1.position, m1.orientation @ joint.frame1, m2.position,
+                                            m2.orientation @ joint.frame2)
+        return hit
 
     # angle, rate and axis Jacobian of a joint are read by several force elements and events per evaluation
     # (a hinge's spring, friction, latch and two cable loops): each is computed once per state (the cache is
     # cleared with the kinematics)
+    def _set_revolute_batch(self, joints, P1, F1, J1, cols1, P2, F2, J2, cols2) -> None:
+        """Frames, angles, rates and axis rows of a batch of revolute joints at once, from the kinematics the
+        system's evaluation computed for its joint batch (P (k, 3), F (k, 3, 3), J (k, 6, n) or None on the
+        ground, cols (k, n)); the same values joint_frames, joint_angle, joint_angle_rate and
+        joint_axis_jacobian compute one joint at a time."""
+        cache = self._joint_cache
+        phi = np.arctan2(np.einsum("ki,ki->k", F1[:, :, 1], F2[:, :, 0]), np.einsum("ki,ki->k", F1[:, :, 0], F2[:, :, 0]))
+        z = F1[:, :, 2]
+        w = self.w
+        om = np.zeros_like(z)
+        rows1 = rows2 = None
+        if J1 is not None:
+            Jr1 = J1[:, 3:6]
+            om -= np.einsum("kin,kn->ki", Jr1, w[cols1])
+            rows1 = -np.einsum("ki,kin->kn", z, Jr1)
+        if J2 is not None:
+            Jr2 = J2[:, 3:6]
+            om += np.einsum("kin,kn->ki", Jr2, w[cols2])
+            rows2 = np.einsum("ki,kin->kn", z, Jr2)
+        rate = np.einsum("ki,ki->k", z, om)
+        memory = self.system.angle_memory
+        for i, j in enumerate(joints):
+            key = id(j)
+            cache[key] = (P1[i], F1[i], P2[i], F2[i])
+            a = float(phi[i])
+            ref = memory.get(key)
+            if ref is None:
+                self.system.track_angle(j, a)
+            else:
+                a = float(a + _TWO_PI * round((ref - a) / _TWO_PI))
+            cache[("angle", key)] = a
+            cache[("rate", key)] = float(rate[i])
+            axis = []
+            if rows1 is not None:
+                axis.append((cols1[i], rows1[i]))
+            if rows2 is not None:
+                axis.append((cols2[i], rows2[i]))
+            cache[("axis", key)] = axis
+
     def joint_angle(self, joint) -> float:
         """Rotation (rad) of a revolute joint's side 2 about its axis, continuous over the run (not wrapped)."""
         key = ("angle", id(joint))

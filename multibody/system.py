@@ -25,7 +25,7 @@ import numpy as np
 from core.errors import ConvergenceError, InputError
 from multibody.bodies import Body, Ground, Marker
 from multibody.dynamics import BodyGroup
-from multibody.joints import Joint
+from multibody.joints import Joint, RevoluteJoint
 from multibody.markers import MarkerSet
 from multibody.rotations import matrix_to_quaternion, quaternion_exp, quaternion_multiply, quaternion_to_matrix
 from multibody.state import State
@@ -38,6 +38,7 @@ class _JointBatch:
         self.cls, self.joints, self.g1, self.g2 = cls, list(joints), g1, g2
         self.ne = cls.n_equations
         self.k = len(self.joints)
+        self.revolute = issubclass(cls, RevoluteJoint)
 
 
 class _InterfacePlan:
@@ -413,8 +414,6 @@ class System:
         else:
             state.t, state.x, state.w, state.wd, state.lam = t, x, w, wd, lam
         state._set_kinematics(A_list, mk_list)
-        for f in self.forces:
-            rw -= f.evaluate(t, state)
         rc = res[nw:]
         coeffs = [] if (want_reactions or self.kgeo_bodies) else None
         for bt in self.batches:
@@ -426,8 +425,12 @@ class System:
                 G[bt.rows[:, :, None], bt.cols1[:, None, :]] = c1 @ J1
             if J2 is not None:
                 G[bt.rows[:, :, None], bt.cols2[:, None, :]] = c2 @ J2
+            if bt.revolute:            # the angles, rates and axis rows its force elements and events read
+                state._set_revolute_batch(bt.joints, P1, F1, J1, bt.cols1, P2, F2, J2, bt.cols2)
             if coeffs is not None:
                 coeffs.append((bt, c1, c2))
+        for f in self.forces:          # after the joints: they read the revolute joints' angles set there
+            rw -= f.evaluate(t, state)
         if self.n_c:
             rw += lam @ G
         kgeo = {}

@@ -50,7 +50,10 @@ DAMPING_TYPES = ("none", "rayleigh", "modal")
 TOP_KEYS = ("title", "mesh", "element", "materials", "interfaces", "supports", "frame", "modes", "options")
 MODES_KEYS = ("eigen", "frm", "omega0", "omega_max_hz", "recipe", "omega_a_hz", "min_contribution",
               "modal_derivatives", "select")
-SELECT_KEYS = ("by", "count", "threshold", "cases", "points")
+SELECT_KEYS = ("by", "count", "threshold", "cases", "loads", "points")
+#: modes.select.loads = "measured": the interface loads a study measures in its reference run (a scene study's
+#: [reference] loads_at); the study puts them in before the body file is read (scenes/study/measured_loads.py)
+MEASURED = "measured"
 SELECT_BY = ("participation",)
 OPTIONS_KEYS = ("mode_shapes", "stress_modes", "geometric_stiffness", "damping", "second_order")
 
@@ -65,12 +68,18 @@ class SelectionSpec:
                the static deformation of the body, so supported, under the case's loads as written (a
                transient case's time functions are not applied: its load amplitudes)
     points:    interfaces whose motions (translations and rotations, each in its own unit) count
+    load_sets: instead of cases: interface loads (reduction.interface_loads_file.LoadSet), each state the
+               static deformation of the body in its own frame under them (free: inertia relief; clamped:
+               the frame interface held; supported: its supports)
+    loads_file: the file the load sets came from (absolute path; None: given inline)
     """
 
     count: int | None
     threshold: float | None
     cases: tuple[str, ...]
     points: tuple[str, ...]
+    load_sets: tuple = ()
+    loads_file: str | None = None
 
 
 @dataclass(frozen=True)
@@ -307,9 +316,7 @@ def _parse_recipe(src, t, carries, frame_iface, interfaces) -> RecipeSpec:
 
 
 def _parse_select(src, t, eigen, carries, interfaces) -> SelectionSpec:
-    """modes.select = {by = "participation", count = N | threshold = x, cases = [...], points = [...]}."""
-    from reference.case import load_case
-
+    """modes.select = {by = "participation", count = N | threshold = x, cases = [...] | loads = ..., points = [...]}."""
     where = "modes.select"
     if not isinstance(t, dict):
         raise InputError(f"{src}: {where} = {t!r}: give a table, e.g. select = {{by = \"participation\", count = 15, "
@@ -334,7 +341,40 @@ def _parse_select(src, t, eigen, carries, interfaces) -> SelectionSpec:
         threshold = _number(src, f"{where}.threshold", t["threshold"], positive=True)
         if not threshold < 1:
             raise InputError(f"{src}: {where}.threshold = {threshold!r}: a factor is a share, below 1 (e.g. 0.01)")
-    cases = t.get("cases")
+    if ("cases" in t) == ("loads" in t):
+        raise InputError(f"{src}: {where}: give either cases = [\"CASE.toml\", ...] (the static deformation under "
+                         "each case's supports and loads) or loads = [...] | \"LOADS.toml\" (interface loads, the "
+                         "body in its own frame), not both or neither")
+    paths, load_sets, loads_file = [], (), None
+    if "loads" in t:
+        from reduction.interface_loads_file import parse_load_sets
+
+        if t["loads"] == MEASURED:
+            raise InputError(f"{src}: {where}.loads = \"{MEASURED}\" takes the interface loads a study measures in "
+                             "its reference run: name the mode set in a scene study variant's set, with "
+                             "[reference] loads_at = [times] (docs/studies.md); elsewhere give the loads inline or "
+                             "as a loads file")
+        load_sets, loads_file = parse_load_sets(src, f"{where}.loads", t["loads"], carries,
+                                                os.path.dirname(os.path.abspath(src)))
+    else:
+        paths = _selection_cases(src, where, t["cases"], interfaces)
+    points = t.get("points")
+    if not isinstance(points, list) or not points or not all(isinstance(p, str) for p in points):
+        raise InputError(f"{src}: {where}.points = {points!r}: give the interfaces whose motion counts, e.g. "
+                         f"points = [\"{next(iter(carries))}\"]")
+    for p in points:
+        if p not in carries:
+            raise InputError(f"{src}: {where}.points names '{p}', which is not an interface here "
+                             f"(interfaces: {', '.join(carries)})")
+    if len(set(points)) != len(points):
+        raise InputError(f"{src}: {where}.points = {points}: an interface is named twice")
+    return SelectionSpec(count, threshold, tuple(paths), tuple(points), load_sets, loads_file)
+
+
+def _selection_cases(src, where, cases, interfaces) -> list[str]:
+    """The absolute paths of modes.select.cases, each a case with supports and loads on this body's interfaces."""
+    from reference.case import load_case
+
     if not isinstance(cases, list) or not cases or not all(isinstance(c, str) for c in cases):
         raise InputError(f"{src}: {where}.cases = {cases!r}: give a list of case files (relative to this file) "
                          "whose supports and loads are the load states, e.g. cases = [\"../reference/lc2.toml\"]")
@@ -360,17 +400,7 @@ def _parse_select(src, t, eigen, carries, interfaces) -> SelectionSpec:
                                  f"'{theirs.surface}', point {theirs.point}), which {have}; the case's supports and "
                                  "loads are applied to this body's interfaces by name: define it alike")
         paths.append(path)
-    points = t.get("points")
-    if not isinstance(points, list) or not points or not all(isinstance(p, str) for p in points):
-        raise InputError(f"{src}: {where}.points = {points!r}: give the interfaces whose motion counts, e.g. "
-                         f"points = [\"{next(iter(carries))}\"]")
-    for p in points:
-        if p not in carries:
-            raise InputError(f"{src}: {where}.points names '{p}', which is not an interface here "
-                             f"(interfaces: {', '.join(carries)})")
-    if len(set(points)) != len(points):
-        raise InputError(f"{src}: {where}.points = {points}: an interface is named twice")
-    return SelectionSpec(count, threshold, tuple(paths), tuple(points))
+    return paths
 
 
 def _parse_damping(src, d) -> DampingSpec:

@@ -202,7 +202,8 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet
     selected: list[Dropped] = []
     if r.select is not None:
         t = time.perf_counter()
-        modes, selected = _select_by_participation(bf, model, M0, modes, say)
+        modes, selected = _select_by_participation(bf, model, M0, modes, say, K=K, free=free, constraints=constraints,
+                                                    coords=coords)
         timings["selection"] = time.perf_counter() - t
     md = None
     if r.modal_derivatives:
@@ -249,7 +250,8 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet
         s = r.select
         rule = f"the {s.count} largest" if s.count is not None else f"factors >= {s.threshold:g}"
         steps.append(f"participation selection (model E): {rule} of {r.eigen} eigenmodes for "
-                     f"{len(s.cases)} load case(s) at {', '.join(s.points)}; {len(selected)} dropped")
+                     + (f"{len(s.load_sets)} interface load set(s)" if s.load_sets else f"{len(s.cases)} load case(s)")
+                     + f" at {', '.join(s.points)}; {len(selected)} dropped")
     if r.frm:
         steps.append(f"frm: {len(loads)} unit loads at omega0 = {r.omega0}"
                      + (f" (f1 = {first:.5g} Hz)" if r.omega0 == "half-first" else " Hz"))
@@ -261,14 +263,20 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet
     return modes, dropped, steps
 
 
-def _select_by_participation(bf: BodyFile, model, M, modes: ModeSet, say) -> tuple[ModeSet, list[Dropped]]:
-    """Model E: the eigenmodes kept by their participation factors for the body file's load cases.
+def _select_by_participation(bf: BodyFile, model, M, modes: ModeSet, say, *, K=None, free=False, constraints=(),
+                             coords=None) -> tuple[ModeSet, list[Dropped]]:
+    """Model E: the eigenmodes kept by their participation factors for the body file's load states.
 
-    Each case's supports and loads are applied to this body (reference.model.with_case); its static
-    deformation u_s is one load state; the factors are those of reduction.selection at the named
-    interfaces' motions. Rigid modes (Buckens frame) are always kept.
+    From cases: each case's supports and loads are applied to this body (reference.model.with_case);
+    its static deformation u_s is one load state. From interface loads (``select.loads``): each load
+    set's nodal load f = Σ L_c b_c deforms the body in its own frame (K: with the frame's supports,
+    ``constraints``: the clamped interface or the supports' rows; ``free``: inertia relief). The
+    factors are those of reduction.selection at the named interfaces' motions. Rigid modes (Buckens
+    frame) are always kept.
     """
     from reduction.selection import (
+        frame_deformations,
+        interface_load_vector,
         interface_points,
         participation_factors,
         select_by_participation,
@@ -279,17 +287,33 @@ def _select_by_participation(bf: BodyFile, model, M, modes: ModeSet, say) -> tup
 
     s = bf.recipe.select
     states = []
-    for path in s.cases:
-        case = with_case(model, load_case(path))
+    if s.load_sets:
+        vecs = []
+        for ls in s.load_sets:
+            f = interface_load_vector(model.interfaces, ls.loads)
+            model.zero_dirichlet(f)          # a load on supported DOFs goes into the supports
+            vecs.append(f)
         if say:
-            say(f"participation: static deformation under {os.path.basename(path)} "
-                f"({len(case.case.loads)} load(s), {len(case.case.supports)} support(s))")
-        states += static_deformations(case.K, [case.load_vector()], constraints=case.constraint_vecs)
+            say(f"participation: deformation under {len(vecs)} interface load set(s) "
+                f"({'inertia relief' if free else bf.frame + ' frame'})")
+        rigid = modes.of_kind("rigid") if free and "rigid" in modes.kinds else None
+        states = frame_deformations(K, M, vecs, free=free, rigid=rigid, coords=coords, constraints=constraints)
+        source = {"loads": [ls.name for ls in s.load_sets]}
+        if s.loads_file:
+            source["loads_file"] = os.path.basename(s.loads_file)
+    else:
+        for path in s.cases:
+            case = with_case(model, load_case(path))
+            if say:
+                say(f"participation: static deformation under {os.path.basename(path)} "
+                    f"({len(case.case.loads)} load(s), {len(case.case.supports)} support(s))")
+            states += static_deformations(case.K, [case.load_vector()], constraints=case.constraint_vecs)
+        source = {"cases": [os.path.basename(p) for p in s.cases]}
     factors = participation_factors(modes, M, states, interface_points(*[model.interfaces[p] for p in s.points]))
     kept, dropped = select_by_participation(modes, factors, threshold=s.threshold, count=s.count)
     prov = dict(kept.provenance)
     prov["selection"] = {"by": "participation", "count": s.count, "threshold": s.threshold,
-                         "cases": [os.path.basename(p) for p in s.cases], "points": list(s.points),
+                         **source, "points": list(s.points),
                          "factors": {g: (None if not np.isfinite(f) else float(f))
                                      for g, f in zip(modes.generators, factors)},
                          "kept": [g for g in kept.generators if not g.startswith("rigid")]}

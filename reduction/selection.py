@@ -23,6 +23,13 @@ rows measured in one unit (an interface's translations, its rotations:
 ``negligible`` (1e-6) of the largest in its group for that load state is not
 deformed by that state — its shares would be ratios of round-off — and is skipped.
 
+The load states may also be given as interface loads (``interface_load_vector``: f = Σ L_c b_c, the
+columns b_c of each interface's B being its unit loads), e.g. loads measured in a multibody run.
+Their deformation is the body's in its own frame (``frame_deformations``): for a free body the
+inertia-relief solution K u = (I − M R Rᵀ) f, Rᵀ M u = 0 (the loads less the rigid-body inertia
+they drive); its modal coordinates are then q_k = φ_kᵀ f / ω_k² for the free-free eigenmodes
+(φ_kᵀ M R = 0), which the tests use as the closed-form check.
+
 ``select_by_participation`` keeps the modes with factor ≥ threshold, or the
 ``count`` modes with the largest factors (the paper's "15 em-pf"), in their
 original order. Rigid modes, if in the set, are always kept and get no factor.
@@ -57,6 +64,45 @@ def static_deformations(K: PETSc.Mat, states, *, constraints=(), method: str = D
     finally:
         system.destroy()
     return U
+
+
+def interface_load_vector(interfaces: dict, loads: dict) -> PETSc.Vec:
+    """f = Σ_i Σ_c L_{i,c} b_{i,c}: the nodal load of the interface loads ``loads`` ({name: (Fx..Mz)}).
+
+    interfaces: {name: Interface} of the body (b_{i,c}: column c of interface i's B, a unit load).
+    """
+    f = None
+    for name, L in loads.items():
+        iface = interfaces.get(name)
+        if iface is None:
+            raise InputError(f"interface loads name '{name}', which the body does not have "
+                             f"(interfaces: {', '.join(interfaces)})")
+        for c, v in zip(iface.columns, L):
+            if f is None:
+                f = c.duplicate()
+                f.zeroEntries()
+            if v != 0.0:
+                f.axpy(float(v), c)
+    if f is None:
+        raise InputError("interface loads: none given (give {interface: [Fx, Fy, Fz, Mx, My, Mz]})")
+    return f
+
+
+def frame_deformations(K: PETSc.Mat, M: PETSc.Mat, loads, *, free: bool, rigid=None, coords=None,
+                       constraints=(), method: str = DEFAULT_METHOD) -> list:
+    """[u_s] of nodal loads in the body's own frame: inertia relief for a free body (``rigid``: its
+    M-orthonormal rigid modes, or ``coords`` to build them), else K u = f held by ``constraints``
+    (and the Dirichlet rows already in K)."""
+    from reduction.static_modes import inertia_relief_modes
+
+    loads = list(loads)
+    if not free:
+        return static_deformations(K, loads, constraints=constraints, method=method)
+    if not loads:
+        raise InputError("participation factors: no load states given (nodal load Vecs)")
+    relieved = inertia_relief_modes(K, M, [(f"load state {k + 1}", f) for k, f in enumerate(loads)],
+                                    coords=coords, rigid=rigid, method=method, prefix="nomo_selection_relief_")
+    return list(relieved.vectors)
 
 
 def interface_points(*interfaces) -> list[list]:

@@ -154,6 +154,8 @@ def modal_data_key(bf, overrides: dict) -> tuple[str, str]:
               "body_file": bf.text, "overrides": overrides, "mesh": mesh_key}
     if bf.recipe.select is not None:      # the load cases of a participation selection are inputs too
         inputs["selection_cases"] = [file_text(p) for p in bf.recipe.select.cases]
+        if bf.recipe.select.load_sets:    # inline or from a loads file: the numbers themselves
+            inputs["selection_loads"] = [ls.as_table() for ls in bf.recipe.select.load_sets]
     return mesh_key, content_hash(inputs)
 
 

@@ -26,7 +26,8 @@ JOINT_TYPES = ("revolute", "spherical", "fixed", "prismatic")
 AXIS_JOINTS = ("revolute", "prismatic")
 FORCE_TYPES = ("spring_damper", "torsion_spring", "constant_torque", "cable_loop", "motor", "latch", "point_force")
 PROFILES = ("smooth_step", "ramp")
-OUTPUT_QUANTITIES = ("hinge_angles", "cable_forces", "latch_times", "joint_forces", "modal_coordinates", "stresses")
+OUTPUT_QUANTITIES = ("hinge_angles", "cable_forces", "latch_times", "joint_forces", "modal_coordinates", "stresses",
+                     "interface_loads")
 # x..rz: the marker's motion in the inertial frame (displacement from t = 0 and rotation vector of
 # Q Q₀ᵀ); ex..erz: its elastic motion in the body frame (U q, Θ q: the paper's "flexible displacements")
 MARKER_QUANTITIES = ("x", "y", "z", "rx", "ry", "rz", "ex", "ey", "ez", "erx", "ery", "erz")
@@ -306,6 +307,7 @@ def parse_scene(raw: dict, source: str = "scene", text: str = "", body_overrides
         if name == DEFAULT_MODES:
             raise InputError(f"{src}: [mode_sets.{DEFAULT_MODES}]: '{DEFAULT_MODES}' means the body file's own "
                              "[modes]; give the mode set another name")
+    mode_sets = {name: _scene_relative_selection(ms, base) for name, ms in mode_sets.items()}
 
     ground = raw.get("ground", {})
     _known(src, ground, ("markers",), "[ground]")
@@ -454,6 +456,26 @@ def _flexible(src, base, name, t, scene_effects, mode_sets, files, body_override
     _effects.check_body(src, where, arg, bf, eff)
     return FlexibleBody(name, path, arg, modes, overrides, eff, _placement(src, where, t),
                         tuple(bf.carries), resolved={DEFAULT_MODES: bf})
+
+
+def _scene_relative_selection(ms: dict, base: str) -> dict:
+    """A mode set whose participation selection names files (select.cases, a select.loads file): those
+    names relative to the scene file, made absolute (the body file would read them relative to itself)."""
+    sel = ms.get("select")
+    if not isinstance(sel, dict):
+        return ms
+    sel = dict(sel)
+
+    def resolve(p):
+        return p if not isinstance(p, str) or os.path.isabs(p) else os.path.normpath(os.path.join(base, p))
+
+    if isinstance(sel.get("cases"), list):
+        sel["cases"] = [resolve(c) for c in sel["cases"]]
+    from reduction.body_file import MEASURED
+
+    if isinstance(sel.get("loads"), str) and sel["loads"] != MEASURED:
+        sel["loads"] = resolve(sel["loads"])
+    return {**ms, "select": sel}
 
 
 def _check_mode_sets(src, bodies, mode_sets, variants, files) -> dict:

@@ -317,6 +317,8 @@ def _define_outputs(setup: Setup) -> None:
                     (lambda st, b=b, k=k: float(st.body(b).q[k])), "kg^0.5 m")
     if "stresses" in q:
         _stress_outputs(setup, add)
+    if "interface_loads" in q:
+        _interface_load_outputs(setup, add)
     for m in sc.output["markers"]:
         body = setup.bodies[m["body"]]
         mk = body.marker(m["marker"])
@@ -370,6 +372,32 @@ def _stress_outputs(setup: Setup, add) -> None:
         for marker, d in b.markers.items():
             c = rec.nearest_cell(d.point)
             add(f"stresses.{name}", f"von_mises.{name}.{marker}", (lambda st, vm=vm, c=c: float(vm(st)[c])), "Pa")
+
+
+#: the six components of an interface load output, load.BODY.INTERFACE.<component>
+LOAD_OUTPUTS = (("Fx", "N"), ("Fy", "N"), ("Fz", "N"), ("Mx", "N·m"), ("My", "N·m"), ("Mz", "N·m"))
+
+
+def _interface_load_outputs(setup: Setup, add) -> None:
+    """load.BODY.INTERFACE.Fx..Mz: the loads on each flexible body at each of its interfaces, in its frame
+    (System.interface_loads: joint reactions and force elements' marker loads; zero where nothing acts)."""
+    sys = setup.system
+    memo: dict = {}
+
+    def loads(st):
+        key = (id(st), float(st.t))               # one State per accepted step: all outputs share one evaluation
+        if memo.get("key") != key:
+            sys.joint_reactions(st)              # fills the reaction coefficients of this state
+            memo.update(key=key, value=sys.interface_loads(st))
+        return memo["value"]
+
+    for name, b in setup.scene.bodies.items():
+        if b.kind != "flexible":
+            continue
+        for iface in b.interfaces:
+            for k, (comp, unit) in enumerate(LOAD_OUTPUTS):
+                add(f"interface_loads.{name}", f"load.{name}.{iface}.{comp}",
+                    (lambda st, n=name, i=iface, k=k: float(loads(st).get(n, {}).get(i, np.zeros(6))[k])), unit)
 
 
 def _reaction_norm(sys, state, name) -> float:

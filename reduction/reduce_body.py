@@ -200,6 +200,8 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet
         modes = rigid_body_modes(M, coords, K=K) if free else None
     timings["eigen"] = time.perf_counter() - t
     selected: list[Dropped] = []
+    # ω₁ of the body (the paper's ω₀ = ω₁/2), taken before a selection that may drop the first eigenmode
+    first_hz = float(modes.of_kind("eigen").frequencies_hz[0]) if r.eigen else None
     if r.select is not None:
         t = time.perf_counter()
         modes, selected = _select_by_participation(bf, model, M0, modes, say, K=K, free=free, constraints=constraints,
@@ -216,7 +218,7 @@ def _mode_set(bf: BodyFile, model, K, M, say, timings, M0=None) -> tuple[ModeSet
     if r.frm:
         first = None
         if r.omega0 == "half-first":
-            first = float(modes.of_kind("eigen").frequencies_hz[0])
+            first = first_hz
         known = modes.of_kind("eigen").frequencies_hz if modes is not None and "eigen" in modes.kinds else None
         frm = frequency_response_modes(K, M, loads, free=free, omega0=r.omega0, first_hz=first,
                                        coords=coords, constraints=constraints, eigen_hz=known, progress=say)

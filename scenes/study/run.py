@@ -251,9 +251,17 @@ def _scene_inputs(study, v) -> dict:
 
     sc = load_scene_with(study.scene, v.scene_overrides)
     bodies = sorted({b.body_file for b in sc.bodies.values() if b.kind == "flexible"})
-    return {"kind": "scene", "scene": file_text(study.scene), "bodies": [file_text(b) for b in bodies],
-            "variant": v.scene_variant, "overrides": v.scene_overrides,
-            "outputs": {k: list(x) if isinstance(x, tuple) else x for k, x in study.scene_outputs.items()}}
+    out = {"kind": "scene", "scene": file_text(study.scene), "bodies": [file_text(b) for b in bodies],
+           "variant": v.scene_variant, "overrides": v.scene_overrides,
+           "outputs": {k: list(x) if isinstance(x, tuple) else x for k, x in study.scene_outputs.items()}}
+    if _measures_loads(study, v):
+        out["loads_at"] = list(study.loads_at)
+    return out
+
+
+def _measures_loads(study, v) -> bool:
+    """A level of the reference of a study whose variants select modes from its measured interface loads."""
+    return bool(study.loads_at) and any(v is lv for lv in study.levels)
 
 
 def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
@@ -274,6 +282,8 @@ def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
         q |= {"hinge_angles", "latch_times"}
     if outs["cable_forces"]:
         q.add("cable_forces")
+    if _measures_loads(study, v):
+        q.add("interface_loads")
     over = {**v.scene_overrides, "output.quantities": sorted(q),
             "output.markers": [{"marker": m, "quantities": list(outs["quantities"])} for m in outs["markers"]]}
     cache = os.path.join(out_dir, "cache")
@@ -300,6 +310,11 @@ def _scene_study_run(study, v, out_dir: str, comm, say) -> dict:
         if outs["hinge_spread"]:
             spread = hinge_spread_history(held.setup, res)
             out["hinge_spread"] = None if spread is None else [float(x) for x in spread]
+        if _measures_loads(study, v):            # for the variants' participation selections
+            from scenes.study.measured_loads import recorded_loads
+
+            flex = {n: b.interfaces for n, b in scene.bodies.items() if b.kind == "flexible"}
+            out["interface_loads"] = recorded_loads(res.t, res.outputs, flex, study.loads_at)
         files = {}                              # the modal coordinates of the flexible bodies, all together
         for b in plan.bodies:
             if b.kind == "flexible" and b.modal_data.path not in files:
@@ -374,6 +389,10 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
     entries = [("reference", None)] + [(v.name, v) for v in study.variants]
     if study.kind == "scene":
         results = {"reference": _converged_reference(study, out_dir, comm, say, collect)}
+        from scenes.study.measured_loads import resolve
+
+        study = resolve(study, results["reference"])     # select.loads = "measured": the reference's loads
+        entries = entries[:1] + [(v.name, v) for v in study.variants]
     else:
         results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)
     groups = min(comm.size, len(study.variants)) if parallel_variants and not collect else 1

@@ -91,6 +91,8 @@ class Study:
     levels: tuple = ()                # scene study: the reference's refinement levels (Variants), coarse to fine
     tolerance: float | None = None    # scene study: the change between two levels that counts as converged
     scene_outputs: dict = field(default_factory=dict)   # scene study: markers, latch_times, cable_forces, hinge_spread
+    loads_at: tuple = ()              # scene study: times (s) whose interface loads the reference measures, for
+                                      # the variants' select.loads = "measured" (scenes.study.measured_loads)
 
     def without_variants(self) -> "Study":
         """The study with its reference only (``--reference-only``: a batch job's first step)."""
@@ -317,7 +319,7 @@ def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, poin
                    scene_overrides=scene_over, paper_error=paper)
 
 
-SCENE_REFERENCE_KEYS = ("scene", "levels", "tolerance")
+SCENE_REFERENCE_KEYS = ("scene", "levels", "tolerance", "loads_at")
 SCENE_OUTPUT_KEYS = ("markers", "latch_times", "cable_forces", "hinge_spread", "marker_motion")
 #: [outputs] marker_motion: the markers' six components compared — their motion in the inertial frame since
 #: t = 0, or their flexible displacement and rotation in the body frame (the deformation alone)
@@ -328,22 +330,25 @@ SCENE_VARIANT_KEYS = ("kind", "variant", "dt", "set")
 def _scene_run(src, where, name, t, scene_path, keys=SCENE_VARIANT_KEYS) -> Variant:
     """One run of a scene study's scene: a scene [variants.NAME], a step, scene overrides (checked here)."""
     from scenes.simulate import load_scene_with
+    from scenes.study.measured_loads import measured_mode_sets, placeholder
 
     known_keys(src, t, keys, where)
     over = _overrides(src, where, t)
+    # measured loads come from the reference's run: a placeholder load set stands in for the checks here
+    check = placeholder(src, where, over) if measured_mode_sets(over) else over
     sv = t.get("variant")
     if sv is not None and not isinstance(sv, str):
         raise InputError(f"{src}: {where} variant = {sv!r}: give the name of one of the scene's [variants.NAME]")
     if "dt" in t:
         over["solver.dt"] = _number(src, where, "dt", t["dt"])
         try:
-            out_dt = load_scene_with(scene_path, {k: x for k, x in over.items() if k != "solver.dt"}).output["dt"]
+            out_dt = load_scene_with(scene_path, {k: x for k, x in check.items() if k != "solver.dt"}).output["dt"]
         except InputError as exc:
             raise InputError(f"{src}: {where}: {exc}") from None
         if over["solver.dt"] > out_dt:          # the outputs are taken at steps: no finer than the step
-            over["output.dt"] = over["solver.dt"]
+            over["output.dt"] = check["output.dt"] = over["solver.dt"]
     try:
-        load_scene_with(scene_path, over).with_variant(sv)
+        load_scene_with(scene_path, check).with_variant(sv)
     except InputError as exc:
         raise InputError(f"{src}: {where}: {exc}") from None
     return Variant(name, "scene", scene=scene_path, scene_overrides=over, scene_variant=sv)
@@ -418,6 +423,50 @@ def _parse_scene_study(raw, src, base, text) -> Study:
             raise InputError(f"{src}: {where} kind = {t.get('kind') if isinstance(t, dict) else t!r}: a scene "
                              "study's variants are kind = \"scene\" (a run of the reference's scene)")
         variants.append(_scene_run(src, where, name, t, scene_path))
+    loads_at = _loads_at(src, ref, runs, variants)
     title = str(raw.get("title", os.path.splitext(os.path.basename(src))[0]))
     return Study(src, title, (), (), tuple(variants), text, "scene", scene=scene_path, levels=runs, tolerance=tol,
-                 scene_outputs={"markers": tuple(markers), "quantities": MARKER_MOTIONS[motion], **flags})
+                 scene_outputs={"markers": tuple(markers), "quantities": MARKER_MOTIONS[motion], **flags},
+                 loads_at=loads_at)
+
+
+def _loads_at(src, ref, levels, variants) -> tuple:
+    """[reference] loads_at: increasing times within every level's run, asked for iff a variant selects
+    modes from the measured loads (and no level does: the reference cannot select from its own loads)."""
+    from scenes.simulate import load_scene_with
+    from scenes.study.measured_loads import measured_mode_sets, placeholder, users
+
+    for lv in levels:
+        if measured_mode_sets(lv.scene_overrides):
+            raise InputError(f"{src}: {lv.name}: a mode set with select.loads = \"measured\" in the reference: its "
+                             "loads are measured in the reference's own run; give the selection to a variant")
+    asking = [v for v in variants if measured_mode_sets(v.scene_overrides)]
+    if "loads_at" not in ref:
+        if asking:
+            raise InputError(f"{src}: variant '{asking[0].name}' selects modes from the measured interface loads "
+                             "(select.loads = \"measured\"), but [reference] has no loads_at: give the times, e.g. "
+                             "loads_at = [249.0, 500.0] (s; the static equilibria of the run)")
+        return ()
+    times = ref["loads_at"]
+    if (not isinstance(times, list) or not times
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+                       for x in times)
+            or any(b <= a for a, b in zip(times, times[1:]))):
+        raise InputError(f"{src}: reference.loads_at = {times!r}: give increasing times in s, each > 0, e.g. "
+                         "[249.0, 500.0] (after the jump-out, before the motor starts; after the last latch)")
+    if not asking:
+        raise InputError(f"{src}: reference.loads_at = {times}: no variant selects modes from the measured loads; "
+                         "give a variant a mode set with select = {count = N, loads = \"measured\", points = [...]} "
+                         "or remove loads_at")
+    for lv in levels:
+        t_end = load_scene_with(lv.scene, lv.scene_overrides).t_end
+        if times[-1] > t_end * (1 + 1e-12):
+            raise InputError(f"{src}: reference.loads_at = {times}: {times[-1]} s is after the end of "
+                             f"{lv.name}'s run (t_end = {t_end} s); give times within it")
+    for v in asking:
+        scene = load_scene_with(v.scene, placeholder(src, v.name, v.scene_overrides))
+        for ms in measured_mode_sets(v.scene_overrides):
+            if not users(scene, v.scene_variant, ms):
+                raise InputError(f"{src}: variant '{v.name}': mode set '{ms}' selects from the measured loads but no "
+                                 "flexible body takes it in the variant; name it in the variant's modes")
+    return tuple(float(x) for x in times)

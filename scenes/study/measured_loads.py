@@ -17,7 +17,8 @@ The reference's levels record every flexible body's interface loads (the scene o
 their result (``interface_loads``: [{"t", "bodies": {body: {interface: [Fx..Mz]}}}]). After the
 reference has run, :func:`resolve` puts them into each such mode set: one load set per scene body
 that takes the mode set in the variant and per time, so a mode set shared by six panels selects
-for all six panels' loads at both times (a factor is a mode's largest share over the sets). The
+for all six panels' loads at both times (a factor is a mode's largest share over the sets; a set
+whose loads are negligible beside the others', :data:`NEGLIGIBLE_SET`, is left out and said). The
 loads are inline in the variant's overrides, so its content hash (and the modal data cache key)
 changes with them.
 
@@ -35,7 +36,14 @@ import numpy as np
 from core.errors import InputError, NomoError
 from reduction.body_file import MEASURED
 
-__all__ = ["measured_mode_sets", "placeholder", "recorded_loads", "resolve"]
+__all__ = ["NEGLIGIBLE_SET", "measured_mode_sets", "placeholder", "recorded_loads", "resolve", "significant"]
+
+#: A measured load set whose largest force and largest moment are both below this fraction of the largest
+#: over the sets of its mode set is left out. A participation factor is a mode's largest share in any one
+#: state, whatever the state's size, so such a set (a body that carries next to nothing at that time, e.g. the
+#: last panel of the wing, whose hinge spring and latch moments cancel on one seat: what is left is the
+#: rest of its ringing, 1e-6 of the others' loads) would weigh as much as the states that deform the bodies.
+NEGLIGIBLE_SET = 1e-3
 
 
 def measured_mode_sets(over: dict) -> list[str]:
@@ -96,7 +104,22 @@ def recorded_loads(times, outputs: dict, bodies: dict, loads_at) -> list[dict]:
     return out
 
 
-def resolve(study, reference: dict):
+def significant(sets: list[dict]) -> tuple[list[dict], list[str]]:
+    """(kept, names left out) of load-set tables: out if both their largest |F| and largest |M| are below
+    NEGLIGIBLE_SET of the largest over ``sets`` (each in its own unit)."""
+    def peak(t, part):
+        return max((abs(x) for v in t["interfaces"].values() for x in v[part]), default=0.0)
+
+    top_f = max(peak(t, slice(0, 3)) for t in sets) if sets else 0.0
+    top_m = max(peak(t, slice(3, 6)) for t in sets) if sets else 0.0
+    kept, out = [], []
+    for t in sets:
+        small = peak(t, slice(0, 3)) <= NEGLIGIBLE_SET * top_f and peak(t, slice(3, 6)) <= NEGLIGIBLE_SET * top_m
+        (out if small else kept).append(t["name"] if small else t)
+    return kept, out
+
+
+def resolve(study, reference: dict, say=None):
     """``study`` with each variant's measured selections given the loads of ``reference`` (its result)."""
     from scenes.simulate import load_scene_with
 
@@ -121,6 +144,10 @@ def resolve(study, reference: dict):
                     table = {i: f for i, f in state["bodies"][body].items() if any(x != 0.0 for x in f)}
                     if table:
                         sets.append({"name": f"{body} at t = {state['t']:g} s", "interfaces": table})
+            sets, skipped = significant(sets)
+            if say is not None and skipped:
+                say(f"  {v.name}: mode set '{ms}': {len(skipped)} measured load set(s) left out, their loads "
+                    f"below {NEGLIGIBLE_SET:g} of the largest ({', '.join(skipped)})")
             if not sets:
                 raise NomoError(f"{study.source}: variant '{v.name}': mode set '{ms}' selects from the measured "
                                 "loads, but its bodies carry none at the loads_at times")

@@ -391,7 +391,7 @@ def run_study(study, out_dir: str, *, comm, parallel_variants: bool = False, col
         results = {"reference": _converged_reference(study, out_dir, comm, say, collect)}
         from scenes.study.measured_loads import resolve
 
-        study = resolve(study, results["reference"])     # select.loads = "measured": the reference's loads
+        study = resolve(study, results["reference"], say)     # select.loads = "measured": the reference's loads
         entries = entries[:1] + [(v.name, v) for v in study.variants]
     else:
         results = _run_entries(study, entries[:1], 0, out_dir, comm, case_texts, say, collect)

@@ -195,3 +195,21 @@ def test_measured_outside_a_study_is_named(tmp_path):
                                          'modes = "pf"\n')
     with pytest.raises(InputError, match="a study measures in its reference run"):
         load_scene_with(str(tmp_path / "scene.toml"))
+
+
+def test_negligible_load_sets_are_left_out():
+    """A set whose largest force and largest moment are both at most NEGLIGIBLE_SET of the largest over the sets
+    weighs nothing in the selection; one with a significant force or moment stays (each part in its own unit)."""
+    from scenes.study.measured_loads import NEGLIGIBLE_SET, significant
+
+    def ls(name, f, m):
+        return {"name": name, "interfaces": {"a": [f, 0.0, 0.0, m, 0.0, 0.0]}}
+
+    small = 0.5 * NEGLIGIBLE_SET
+    kept, out = significant([ls("big", 600.0, 2.0), ls("residue", small * 600.0, small * 2.0),
+                             ls("moment only", 0.0, 2.0), ls("force only", 600.0, 0.0),
+                             ls("small force, moment", small * 600.0, 2.0 * 2 * NEGLIGIBLE_SET)])
+    assert out == ["residue"] and [t["name"] for t in kept] == ["big", "moment only", "force only",
+                                                                "small force, moment"]
+    kept, out = significant([ls("f", 1.0, 0.0), ls("tiny f", small, 0.0)])     # no moments anywhere
+    assert out == ["tiny f"] and len(kept) == 1

@@ -42,7 +42,7 @@ __all__ = ["NEGLIGIBLE_SET", "measured_mode_sets", "placeholder", "recorded_load
 #: over the sets of its mode set is left out. A participation factor is a mode's largest share in any one
 #: state, whatever the state's size, so such a set (a body that carries next to nothing at that time, e.g. the
 #: last panel of the wing, whose hinge spring and latch moments cancel on one seat: what is left is the
-#: rest of its ringing, 1e-6 of the others' loads) would weigh as much as the states that deform the bodies.
+#: rest of its ringing, 2.5e-3 N against 600 N in the solar_array study) would weigh as much as the states that deform the bodies.
 NEGLIGIBLE_SET = 1e-3
 
 

@@ -38,11 +38,11 @@ from reduction.body_file import MEASURED
 
 __all__ = ["NEGLIGIBLE_SET", "measured_mode_sets", "placeholder", "recorded_loads", "resolve", "significant"]
 
-#: A measured load set whose largest force and largest moment are both below this fraction of the largest
+#: A measured load set whose largest force and largest moment are both at most this fraction of the largest
 #: over the sets of its mode set is left out. A participation factor is a mode's largest share in any one
-#: state, whatever the state's size, so such a set (a body that carries next to nothing at that time, e.g. the
-#: last panel of the wing, whose hinge spring and latch moments cancel on one seat: what is left is the
-#: rest of its ringing, 2.5e-3 N against 600 N in the solar_array study) would weigh as much as the states that deform the bodies.
+#: state, whatever the state's size, so such a set would weigh as much as the states that deform the bodies:
+#: e.g. the wing's last panel at rest, whose hinge spring and cable pulley act on one seat and cancel (what is
+#: left is the rest of its ringing: 2.5e-3 N against 600 N on the other panels in the solar_array study).
 NEGLIGIBLE_SET = 1e-3
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reference.algebra.block_lanczos import block_lanczos, start_block
+from reference.algebra.block_lanczos import block_lanczos, mat_times_block, start_block
 from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.algebra.symmetric_storage import symmetric_copy
 
@@ -82,7 +82,7 @@ class EigenResult:
 
     eigenvalues: np.ndarray          # ω² in (rad/s)²
     vectors: list = field(repr=False)  # PETSc.Vec each
-    residuals: np.ndarray            # SLEPc relative residual of each pair
+    residuals: np.ndarray            # relative residual ‖Kφ − λMφ‖/(|λ| ‖φ‖) of each pair (pencil_residuals)
     iterations: int
     n_converged: int
 
@@ -90,6 +90,28 @@ class EigenResult:
     def frequencies_hz(self) -> np.ndarray:
         """Frequencies √ω² / 2π (Hz), one per eigenvalue; 0 where ω² < 0."""
         return np.sqrt(np.clip(self.eigenvalues, 0.0, None)) / (2.0 * math.pi) * np.sign(self.eigenvalues)
+
+
+def vecs_block(vectors) -> np.ndarray:
+    """(n_local, m) copy of this rank's rows of the PETSc Vecs ``vectors``."""
+    return np.column_stack([v.getArray(readonly=True) for v in vectors])
+
+
+def pencil_residuals(K: PETSc.Mat, M: PETSc.Mat, eigenvalues, vectors) -> np.ndarray:
+    """The relative residual ‖K x − λ M x‖ / (|λ| ‖x‖) (2-norms) of each pair (λ, x) of the pencil.
+
+    The check every eigen solve of nomo applies to its pairs (the formula of SLEPc's relative error).
+    K and M are each multiplied with all vectors as one block (reference.algebra.block_lanczos.mat_times_block:
+    the matrix read once, not once per pair: 20 pairs on the 156k-DOF panel 0.5 s instead of 2.5 s).
+    """
+    lam = np.asarray(eigenvalues, dtype=float)
+    if len(lam) == 0:
+        return np.zeros(0)
+    X = vecs_block(vectors)
+    R = mat_times_block(K, X) - mat_times_block(M, X) * lam
+    mpi = K.getComm().tompi4py()
+    r2, x2 = mpi.allreduce(np.stack([np.einsum("ij,ij->j", R, R), np.einsum("ij,ij->j", X, X)]))
+    return np.sqrt(r2) / (np.abs(lam) * np.sqrt(x2))
 
 
 def solve_eigen(
@@ -150,12 +172,12 @@ def solve_eigen(
                                transform="sinvert", deflation=tuple(deflation))
         solver = EigenSolver(problem, n, prefix=prefix, defaults=merged, progress=progress, label="eigen",
                              hint=f"raise -{prefix}eps_max_it or check the supports")
-        solution = solver.solve(errors=True, vectors_like=K)
+        solution = solver.solve(vectors_like=K)
         nconv, its, tol = solution.n_converged, solution.iterations, solution.tol
-        pairs = [(pair.value.real, pair.vector, pair.error) for pair in solution.pairs]
-        pairs.sort(key=lambda p: p[0])
+        pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])
         pairs = pairs[:complete_cluster([p[0] for p in pairs], n)]
-        residuals = np.array([p[2] for p in pairs])
+        # the returned pairs only (SLEPc's computeError of every converged pair took two products each)
+        residuals = pencil_residuals(K, M, [p[0] for p in pairs], [p[1] for p in pairs])
         worst = float(residuals.max())
         # SLEPc converges on its own residual estimate; the explicitly computed one can be
         # larger for ill-conditioned pencils (one Q2 hexahedron across a slender bar: 2.5e-8
@@ -189,13 +211,7 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords) -
     res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
                         prefix=prefix, solver_options=factor_options, progress=progress)
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
-    residuals = np.empty(n)
-    r, mx = K.createVecLeft(), M.createVecLeft()
-    for i, (lam, x) in enumerate(zip(res.eigenvalues, res.vectors)):
-        K.mult(x, r)
-        M.mult(x, mx)
-        r.axpy(-lam, mx)
-        residuals[i] = r.norm() / (abs(lam) * x.norm())
+    residuals = pencil_residuals(K, M, res.eigenvalues, res.vectors)
     limit = max(100.0 * tol, RESIDUAL_LIMIT)
     if not residuals.max() <= limit:
         raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "

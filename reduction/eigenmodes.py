@@ -40,9 +40,11 @@ from reduction.eigen import (
     RIGID_FREQUENCY_HZ,
     complete_cluster,
     solve_eigen,
+    vecs_block,
 )
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
+from reference.algebra.block_lanczos import mat_times_block
 from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
 from reference.algebra.eigen import EigenProblem, EigenSolver
 
@@ -148,16 +150,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
                         prefix=prefix, progress=progress, method=method, coords=coords)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
-    mv = M.createVecLeft()
-    for v in vecs:
-        if free and frame == "buckens":
-            # Deflation leaves RᵀMφ at the solver's accuracy (~1e-7 measured on a 1.6k-DOF bar), not
-            # round-off; the mean-axis conditions are imposed exactly by projecting R out (K R = 0, so the
-            # eigen residual does not change).
-            M.mult(v, mv)
-            v.maxpy((-rig.dot(mv)).tolist(), list(rig.vectors))
-        M.mult(v, mv)  # SLEPc's B-normalisation, made explicit
-        v.scale(1.0 / math.sqrt(v.dot(mv)))
+    _mass_normalise(M, vecs, rig if free and frame == "buckens" else None)
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2.0 * math.pi)
     if freqs[0] < RIGID_FREQUENCY_HZ:
         raise NumericalError(f"eigenmodes ({what}): lowest frequency {freqs[0]:.3g} Hz is below "
@@ -174,6 +167,30 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                         np.concatenate([rig.frequencies_hz, modes.frequencies_hz]), rig.generators + modes.generators,
                         "mass", {**prov, "rigid": rig.provenance})
     return modes
+
+
+def _mass_normalise(M: PETSc.Mat, vecs: list, rig: ModeSet | None) -> None:
+    """Scale each Vec of ``vecs`` to φᵀMφ = 1 (SLEPc's B-normalisation, made explicit), in place; with ``rig``
+    (the Buckens frame) first project the rigid modes out, φ ← φ − R Rᵀ M φ.
+
+    Deflation leaves RᵀMφ at the solver's accuracy (~1e-7 measured on a 1.6k-DOF bar), not round-off; the
+    mean-axis conditions are imposed exactly by the projection (K R = 0, so the eigen residual does not change).
+    M is multiplied with all vectors as one block (2 products per mode one by one took 2.5 s for 20 modes
+    on the 156k-DOF panel, the block 0.3 s).
+    """
+    if not vecs:
+        return
+    X = vecs_block(vecs)
+    MX = mat_times_block(M, X)
+    mpi = M.getComm().tompi4py()
+    if rig is not None:
+        R = rig.local_array()
+        c = mpi.allreduce(R.T @ MX)                 # RᵀMφ, (6, m)
+        X -= R @ c
+        MX -= mat_times_block(M, R) @ c
+    X /= np.sqrt(mpi.allreduce(np.einsum("ij,ij->j", X, MX)))
+    for v, x in zip(vecs, X.T):
+        v.setArray(x)
 
 
 def _solve_constrained(K, M, n, C, shift, options, prefix, progress):

@@ -20,8 +20,9 @@ span{V₀, Op V₀, Op² V₀, ...} is built block by block,
 
     W = Op V_j = A⁻¹ (M V_j)     (one MatMatSolve; M V_j is kept from step j)
     W ← W − Σ_i V_i (V_iᵀ M W) − R (Rᵀ M W), twice (classical Gram–Schmidt with
-        reorthogonalisation, in the M inner product; M W from one product
-        with M, the corrections by linear algebra on the kept M V)
+        reorthogonalisation, in the M inner product; the coefficients
+        V_iᵀ M W = (M V_i)ᵀ W from the kept M V, so each pass reads V and M V
+        once; then one product M W of the projected block)
     W = V_{j+1} L_jᵀ             (Cholesky of WᵀMW: M-orthonormal block)
 
 and the coefficients form the block tridiagonal H = VᵀM Op V of the Krylov
@@ -50,9 +51,9 @@ from petsc4py import PETSc
 
 from core.errors import ConvergenceError, InputError, NumericalError
 from reference.algebra.direct import DirectSolver
-from reference.algebra.symmetric_storage import symmetric_copy
+from reference.algebra.symmetric_storage import symmetric_combination
 
-__all__ = ["BlockLanczosResult", "block_lanczos", "dense_matrix", "start_block"]
+__all__ = ["BlockLanczosResult", "block_lanczos", "dense_matrix", "mat_times_block", "start_block"]
 
 # The block grows the Krylov space until n pairs converge or the basis reaches this many times n columns.
 MAX_BASIS_FACTOR = 12
@@ -69,8 +70,8 @@ class BlockLanczosResult:
 
     estimates: ‖Op x − θ x‖_M/|θ| of each pair (the transformed problem's relative residual)
     steps: block steps; solves: right-hand sides solved (columns of all blocks); basis: final basis size
-    timings: seconds of the factorisation, the block solves, the products with M and the rest
-             (orthogonalisation, Rayleigh–Ritz, the Ritz vectors)
+    timings: seconds of forming K − σM (its symmetric copy), the factorisation, the block solves, the
+             products with M and the rest (orthogonalisation, Rayleigh–Ritz, the Ritz vectors)
     """
 
     eigenvalues: np.ndarray
@@ -111,6 +112,21 @@ def dense_matrix(comm, local: np.ndarray, n_global: int) -> PETSc.Mat:
     return D
 
 
+def mat_times_block(A: PETSc.Mat, X: np.ndarray) -> np.ndarray:
+    """A X for this rank's rows ``X`` (n_local, b) of a block of vectors: one MatMatMult with a dense copy.
+
+    The matrix is read once for all b columns: on the 156k-DOF Q2 panel an AIJ M times 20 columns took
+    0.26 s, 13 ms a column, against 31 ms a product of the SBAIJ copy with one Vec and 63 ms of the AIJ
+    matrix (one run on a loaded machine; an SBAIJ MatMatMult took 0.37 s).
+    """
+    D = dense_matrix(A.getComm(), X, A.getSize()[1])
+    P = A.matMult(D)
+    out = P.getDenseArray().copy()
+    D.destroy()
+    P.destroy()
+    return out
+
+
 class _Products:
     """Block products on the local rows: M X, A⁻¹ X (MatMatSolve) and inner products Xᵀ Y summed over ranks."""
 
@@ -124,11 +140,7 @@ class _Products:
 
     def mult_M(self, X: np.ndarray) -> np.ndarray:
         t = time.perf_counter()
-        D = dense_matrix(self.comm, X, self.n_global)
-        P = self.M.matMult(D)
-        out = P.getDenseArray().copy()
-        D.destroy()
-        P.destroy()
+        out = mat_times_block(self.M, X)
         self.seconds["products"] += time.perf_counter() - t
         return out
 
@@ -166,16 +178,13 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
     if start.ndim != 2 or start.shape[0] != n_local or start.shape[1] < b or b < 1:
         raise InputError(f"block Lanczos: start block of shape {start.shape} must be ({n_local}, >= {b})")
     n_global = M.getSize()[0]
-    A = K.duplicate(copy=True)
-    A.axpy(-float(shift), M, structure=PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
-    As = symmetric_copy(A)       # MUMPS reads the upper triangle: half the entries to convert
-    A.destroy()
-    solver = None
     t_start = time.perf_counter()
+    As = symmetric_combination(K, M, -float(shift))  # MUMPS reads the upper triangle: half the entries to convert
+    solver = None
+    t_shifted = time.perf_counter() - t_start
     try:
         solver = DirectSolver(As, prefix=prefix + "block_", options=solver_options)
-        t_factor = time.perf_counter() - t_start
+        t_factor = time.perf_counter() - t_start - t_shifted
         ops = _Products(M, solver)
         R = np.column_stack([r.getArray(readonly=True) for r in deflation]) if deflation else np.zeros((n_local, 0))
         MR = ops.mult_M(R) if R.shape[1] else R
@@ -187,25 +196,27 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         blocks: list[tuple[int, int]] = []          # column ranges of each block in V
         H = np.zeros((0, 0))                        # VᵀM Op V (symmetric block tridiagonal, kept full)
         W = start[:, :b].copy()
-        MW = ops.mult_M(W)
         steps = solves = 0
         while True:
-            # M-orthogonalise W against R and V (two passes), then within itself
+            # M-orthogonalise W against R and V (classical Gram–Schmidt, two passes), the coefficients
+            # from the kept products, (MV)ᵀW = VᵀMW; then one product M W of the result
             V, MV = Vbuf[:, :m], MVbuf[:, :m]
-            coef = np.zeros((m, W.shape[1]))
-            norm0 = np.sqrt(np.maximum(np.diag(ops.dot(W, MW)), 0.0))
+            coef, coef_r = np.zeros((m, W.shape[1])), np.zeros((R.shape[1], W.shape[1]))
             for _ in range(2):
                 if R.shape[1]:
-                    c = ops.dot(R, MW)
+                    c = ops.dot(MR, W)
                     W -= R @ c
-                    MW -= MR @ c
+                    coef_r += c
                 if m:
-                    c = ops.dot(V, MW)
+                    c = ops.dot(MV, W)
                     W -= V @ c
-                    MW -= MV @ c
                     coef += c
+            removed = np.einsum("ij,ij->j", coef, coef) + np.einsum("ij,ij->j", coef_r, coef_r)
+            MW = ops.mult_M(W)
             G = ops.dot(W, MW)
             G = 0.5 * (G + G.T)
+            # the M-norms of W before the projections: what is left plus what was removed (R, V M-orthonormal)
+            norm0 = np.sqrt(np.maximum(np.diag(G) + removed, 0.0))
             w, Q = np.linalg.eigh(G)
             keep = w > (DEPENDENT * max(norm0.max(initial=0.0), 1e-300)) ** 2
             if not keep.any():
@@ -252,7 +263,6 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
             # the next block: Op V_last
             j0, j1 = blocks[-1]
             W = ops.solve(MVbuf[:, j0:j1])
-            MW = ops.mult_M(W)
             steps += 1
             solves += j1 - j0
         X = Vbuf[:, :Hk.shape[0]] @ Y
@@ -266,7 +276,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         if not np.all(np.isfinite(lam)):
             raise NumericalError(f"block Lanczos: non-finite eigenvalues {lam}")
         total = time.perf_counter() - t_start
-        timings = {"factorisation": t_factor, **ops.seconds}
+        timings = {"shifted matrix": t_shifted, "factorisation": t_factor, **ops.seconds}
         timings["other"] = total - sum(timings.values())
         return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, m, timings)
     finally:

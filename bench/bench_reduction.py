@@ -145,6 +145,33 @@ def elastic_hz(eigenvalues, vectors, Kc, Mc):
     return np.sqrt(lam[idx]) / (2 * math.pi), np.sqrt(rq) / (2 * math.pi)
 
 
+# PETSc log events of SLEPc's solve, summed into the phases the breakdown prints (inclusive times:
+# KSPSolve holds the MUMPS solves, BVOrthogonalize the Gram–Schmidt of the Krylov basis with its
+# products with M).
+SLEPC_PHASES = {"factorisation": ("MatCholFctrSym", "MatCholFctrNum"), "solves": ("KSPSolve",),
+                "orthogonalisation": ("BVOrthogonalize", "BVOrthogonalizeV")}
+
+
+def log_events() -> dict:
+    """{event: (count, seconds)} of the PETSc log events named in SLEPC_PHASES (logging begun in main)."""
+    from petsc4py import PETSc
+
+    out = {}
+    for names in SLEPC_PHASES.values():
+        for name in names:
+            info = PETSc.Log.Event(name).getPerfInfo()
+            out[name] = (int(info["count"]), float(info["time"]))
+    return out
+
+
+def slepc_breakdown(before: dict, after: dict, total: float) -> dict:
+    """Seconds of each SLEPC_PHASES phase between two log_events() snapshots, 'rest' = total − the phases."""
+    out = {ph: sum(after[e][1] - before[e][1] for e in names) for ph, names in SLEPC_PHASES.items()}
+    out["n_solves"] = after["KSPSolve"][0] - before["KSPSolve"][0]
+    out["rest"] = total - sum(v for k, v in out.items() if k != "n_solves")
+    return out
+
+
 def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
     import numpy as np
     import scipy.sparse.linalg as sla
@@ -153,20 +180,22 @@ def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
     from reduction.eigenmodes import eigenmodes
 
     K, M, coords = model.K, model.M, model.eb.owned_node_coordinates()
+    before, phases = log_events(), {}
     t = time.perf_counter()
-    em = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol})
+    em = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol}, method="krylovschur",
+                    timings=phases)
     out = {"ours_s": time.perf_counter() - t, "ours_hz": em.frequencies_hz.tolist(),
-           "ours_iterations": em.provenance["eigen"]["iterations"]}
+           "ours_iterations": em.provenance["eigen"]["iterations"], "ours_phases": phases}
+    out["ours_breakdown"] = slepc_breakdown(before, log_events(), phases["solve"])
     rq = np.sqrt(np.diag(em.project(K)) / np.diag(em.project(M))) / (2 * math.pi)
     for A in em.vectors:
         A.destroy()
     # the bound: one factorisation of K − σM (MUMPS Cholesky, SLEPc's settings) and one solve per wanted mode
+    from reference.algebra.block_lanczos import dense_matrix
     from reference.algebra.direct import DirectSolver
-    from reference.algebra.symmetric_storage import symmetric_copy
+    from reference.algebra.symmetric_storage import symmetric_combination
 
-    A = K.duplicate(copy=True)
-    A.axpy(-DEFAULT_SHIFT, M)
-    S = symmetric_copy(A)
+    S = symmetric_combination(K, M, -DEFAULT_SHIFT)
     t = time.perf_counter()
     solver = DirectSolver(S, prefix="bench_bound_", options={"mat_mumps_icntl_7": 3})
     out["bound_factor_s"] = time.perf_counter() - t
@@ -177,14 +206,27 @@ def bench_eigen(model, n: int, tol: float, skip_scipy: bool) -> dict:
         solver.solve(b, x)
     out["bound_solves_s"] = time.perf_counter() - t
     out["bound_s"] = out["bound_factor_s"] + out["bound_solves_s"]
+    # what a block of right-hand sides costs on the same factor (the block method's solves)
+    n_local = K.getLocalSize()[0]
+    out["block_solve_ms_per_column"] = {}
+    for cols in (8, 20):
+        D = dense_matrix(K.getComm(), np.random.default_rng(cols).standard_normal((n_local, cols)), K.getSize()[0])
+        X = D.duplicate()
+        t = time.perf_counter()
+        solver.ksp.getPC().getFactorMatrix().matSolve(D, X)
+        out["block_solve_ms_per_column"][cols] = 1e3 * (time.perf_counter() - t) / cols
+        D.destroy()
+        X.destroy()
     solver.destroy()
-    for obj in (A, S, b, x):
+    for obj in (S, b, x):
         obj.destroy()
     # the same with the block method (reduction.eigen METHODS): block solves of several right-hand sides
+    phases = {}
     t = time.perf_counter()
-    eb = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol}, method="block")
+    eb = eigenmodes(K, M, n, free=True, coords=coords, options={"eps_tol": tol}, method="block", timings=phases)
     out["block_s"] = time.perf_counter() - t
     out["block_steps"] = eb.provenance["eigen"]["iterations"]
+    out["block_phases"] = phases
     out["block_diff"] = float(np.max(np.abs(eb.frequencies_hz / np.array(out["ours_hz"]) - 1.0)))
     for A in eb.vectors:
         A.destroy()
@@ -339,7 +381,11 @@ def main(argv=None) -> int:
         LARGE_SIZE if args.large else QUICK_SIZE if args.quick else DEFAULT_SIZE)
     if not (size > 0 and args.modes >= 1 and args.tol > 0):
         p.error("--size, --modes and --tol must be positive")
+    from petsc4py import PETSc
+
     from cli.system_info import format_info, system_info
+
+    PETSc.Log.begin()          # the events of SLEPc's solve (log_events)
 
     result: dict = {"size_m": size, "modes": args.modes, "tol": args.tol}
     print("nomo reduction benchmark")
@@ -372,22 +418,34 @@ def main(argv=None) -> int:
     eig = bench_eigen(model, args.modes, args.tol, args.skip_scipy)
     result["eigen"] = eig
     rows = [("ours (SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated)", eig["ours_s"], None, None)]
+    bound = eig["bound_s"]
     print(f"   bound: one factorisation {eig['bound_factor_s']:.2f} s + {args.modes} solves {eig['bound_solves_s']:.2f} s "
-          f"= {eig['bound_s']:.2f} s; SLEPc {_ratio(eig['ours_s'], eig['bound_s'])} of it, block "
-          f"{_ratio(eig['block_s'], eig['bound_s'])} (target <= 1.5x)")
-    print(f"   block Lanczos (reduction.eigen method 'block', {eig['block_steps']} block steps): "
-          f"{eig['block_s']:.2f} s = {_ratio(eig['block_s'], eig['ours_s'])} of SLEPc's; "
-          f"max |f/f_ours - 1| {eig['block_diff']:.1e}")
+          f"({1e3 * eig['bound_solves_s'] / args.modes:.0f} ms each; in a block of 8 / 20: "
+          + " / ".join(f"{v:.0f}" for v in eig["block_solve_ms_per_column"].values()) + f" ms a column) = {bound:.2f} s")
+    sb, sp_ = eig["ours_breakdown"], eig["ours_phases"]
+    print(f"   SLEPc Krylov-Schur: {eig['ours_s']:.2f} s = {_ratio(eig['ours_s'], bound)} of the bound (target <= 1.5x): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in sp_.items()) + f" s; in its solve: factorisation "
+          f"{sb['factorisation']:.2f}, {sb['n_solves']} solves {sb['solves']:.2f}, orthogonalisation "
+          f"{sb['orthogonalisation']:.2f}, rest {sb['rest']:.2f} s (set-up, products with M)")
+    bp = dict(eig["block_phases"])
+    cols = bp.pop("columns solved", 0)
+    print(f"   block Lanczos (reduction.eigen method 'block', {eig['block_steps']} block steps, {cols} columns solved): "
+          f"{eig['block_s']:.2f} s = {_ratio(eig['block_s'], bound)} of the bound (target <= 1.5x), "
+          f"{_ratio(eig['block_s'], eig['ours_s'])} of SLEPc's: " + ", ".join(f"{k} {v:.2f}" for k, v in bp.items())
+          + f" s; max |f/f_ours - 1| {eig['block_diff']:.1e}")
     if not args.skip_scipy:
         rows += [("eigsh(sigma) default (SuperLU COLAMD)", eig["eigsh_default_s"], 4.0, "eigsh_default"),
                  (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 3.0,
                   "eigsh_splu")]
-    print(f"   {'solver':<58} {'time s':>8} {'ours faster':>12} {'target':>13}  max |f/f_ours - 1| Ritz, RQ")
+    rows.append(("block Lanczos (reduction.eigen method 'block')", eig["block_s"], None, None))
+    print(f"   {'solver':<58} {'time s':>8} {'SLEPc faster':>13} {'block faster':>13} {'target':>20}  "
+          "max |f/f_ours - 1| Ritz, RQ")
     for name, sec, target, key in rows:
-        ratio = _ratio(sec, eig["ours_s"]) if target else ""
-        ok = "" if target is None else (">= %gx %s" % (target, "ok" if sec / eig["ours_s"] >= target else "MISSED"))
+        ratios = [_ratio(sec, eig[k]) if target else "" for k in ("ours_s", "block_s")]
+        ok = "" if target is None else (">= %gx: SLEPc %s, block %s" % (
+            target, *("ok" if sec / eig[k] >= target else "MISSED" for k in ("ours_s", "block_s"))))
         diff = "" if key is None else f"{eig[key + '_ritz_diff']:.1e}, {eig[key + '_rq_diff']:.1e}"
-        print(f"   {name:<58} {sec:8.2f} {ratio:>12} {ok:>13}  {diff}")
+        print(f"   {name:<58} {sec:8.2f} {ratios[0]:>13} {ratios[1]:>13} {ok:>20}  {diff}")
     f = eig["ours_hz"]
     print(f"   frequencies (ours): {f[0]:.4f} ... {f[-1]:.4f} Hz")
     if not args.skip_scipy:

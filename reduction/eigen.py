@@ -15,6 +15,7 @@ can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_t
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -127,6 +128,7 @@ def solve_eigen(
     storage: str = DEFAULT_STORAGE,
     method: str | None = None,
     coords=None,
+    timings: dict | None = None,
 ) -> EigenResult:
     """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
 
@@ -140,6 +142,8 @@ def solve_eigen(
     method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD`); "block" needs
                ``coords`` and a positive definite M (a free body: it has no purification).
     coords:    (n_owned_nodes, 3) node coordinates (m): the block method's starting block is a function of them.
+    timings:   a dict that receives the seconds of the solve's phases (SLEPc: "copies", "solve", "residuals";
+               block: reference.algebra.block_lanczos's phases, "residuals"), or None.
     """
     if int(n) != n or n < 1:
         raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
@@ -159,25 +163,32 @@ def solve_eigen(
     n = int(n)
     if method == "block":
         return _solve_block(K, M, n, deflation, shift, {**DEFAULT_OPTIONS, **(options or {})}, prefix, progress,
-                            coords)
+                            coords, timings if timings is not None else {})
     merged = {**DEFAULT_OPTIONS, **({"eps_purify": 0} if spd_mass else {}), **(options or {})}
     # The user's PETSC_OPTIONS win over these defaults; the solver removes them again after the solve.
     copies = []
     solver = None
+    seconds = timings if timings is not None else {}
+    t = time.perf_counter()
     try:
         if storage == "sbaij":
             copies = [symmetric_copy(K), symmetric_copy(M)]
+        seconds["copies"] = time.perf_counter() - t
         A, B = copies if copies else (K, M)
         problem = EigenProblem(A, B, problem_type="GHEP", which="target_real", target=shift, shift=shift,
                                transform="sinvert", deflation=tuple(deflation))
         solver = EigenSolver(problem, n, prefix=prefix, defaults=merged, progress=progress, label="eigen",
                              hint=f"raise -{prefix}eps_max_it or check the supports")
+        t = time.perf_counter()
         solution = solver.solve(vectors_like=K)
+        seconds["solve"] = time.perf_counter() - t
         nconv, its, tol = solution.n_converged, solution.iterations, solution.tol
         pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])
         pairs = pairs[:complete_cluster([p[0] for p in pairs], n)]
         # the returned pairs only (SLEPc's computeError of every converged pair took two products each)
+        t = time.perf_counter()
         residuals = pencil_residuals(K, M, [p[0] for p in pairs], [p[1] for p in pairs])
+        seconds["residuals"] = time.perf_counter() - t
         worst = float(residuals.max())
         # SLEPc converges on its own residual estimate; the explicitly computed one can be
         # larger for ill-conditioned pencils (one Q2 hexahedron across a slender bar: 2.5e-8
@@ -202,7 +213,7 @@ def solve_eigen(
             c.destroy()
 
 
-def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords) -> EigenResult:
+def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, timings: dict) -> EigenResult:
     """solve_eigen's block method: block Lanczos, then the residual check of every returned pair."""
     tol = float(options.get("eps_tol", DEFAULT_OPTIONS["eps_tol"]))
     factor_options = {"mat_mumps_icntl_7": options.get("st_mat_mumps_icntl_7", DEFAULT_OPTIONS["st_mat_mumps_icntl_7"])}
@@ -210,8 +221,12 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords) -
     start = start_block(np.asarray(coords, dtype=float), b)
     res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
                         prefix=prefix, solver_options=factor_options, progress=progress)
+    timings.update(res.timings)
+    timings["columns solved"] = res.solves
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
+    t = time.perf_counter()
     residuals = pencil_residuals(K, M, res.eigenvalues, res.vectors)
+    timings["residuals"] = time.perf_counter() - t
     limit = max(100.0 * tol, RESIDUAL_LIMIT)
     if not residuals.max() <= limit:
         raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "

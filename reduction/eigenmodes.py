@@ -27,6 +27,7 @@ Non-convergence raises ConvergenceError naming how many pairs converged.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from petsc4py import PETSc
@@ -112,7 +113,8 @@ def rigid_body_modes(M: PETSc.Mat, coords: np.ndarray, *, K: PETSc.Mat | None = 
 
 def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, frame: str = "buckens",
                constraints=(), rigid: bool = False, shift: float = DEFAULT_SHIFT, options: dict | None = None,
-               prefix: str = "nomo_eigen_", progress=None, method: str | None = None) -> ModeSet:
+               prefix: str = "nomo_eigen_", progress=None, method: str | None = None,
+               timings: dict | None = None) -> ModeSet:
     """The n lowest elastic eigenmodes, M-normalised, kind "eigen" (rigid modes first if ``rigid``).
 
     free:        True: K, M of the unsupported body; False: supported (Dirichlet rows in K, M, and/or
@@ -125,6 +127,8 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     options:     SLEPc/PETSc options under ``prefix`` (reduction.eigen.DEFAULT_OPTIONS).
     method:      reduction.eigen's method for a free body in the Buckens frame ("krylovschur", "block";
                  None: reduction.eigen.DEFAULT_METHOD); the other problems use SLEPc.
+    timings:     a dict that receives the seconds of the phases ("rigid modes", reduction.eigen.solve_eigen's
+                 phases, "normalisation"; the constrained solves: "solve"), or None.
     """
     if frame not in FRAMES:
         raise InputError(f"eigenmodes: frame = {frame!r} must be one of {', '.join(FRAMES)}")
@@ -140,17 +144,24 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                          "(coords=eb.owned_node_coordinates())")
     if rigid and not free:
         raise InputError("eigenmodes: rigid=True is for free bodies (a supported body has no rigid modes)")
+    seconds = timings if timings is not None else {}
+    t = time.perf_counter()
     rig = rigid_body_modes(M, coords, K=K) if free else None
+    seconds["rigid modes"] = time.perf_counter() - t
     what = ("free, Buckens frame" if frame == "buckens" else "free, clamped-interface frame") if free else "supported"
     if progress:
         progress(f"eigenmodes: {n} modes, {what}, {len(constraints)} constraint rows")
     if constraints:
+        t = time.perf_counter()
         lam, vecs, res, its, nconv = _solve_constrained(K, M, n, constraints, shift, options, prefix, progress)
+        seconds["solve"] = time.perf_counter() - t
     else:
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
-                        prefix=prefix, progress=progress, method=method, coords=coords)
+                        prefix=prefix, progress=progress, method=method, coords=coords, timings=seconds)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
+    t = time.perf_counter()
     _mass_normalise(M, vecs, rig if free and frame == "buckens" else None)
+    seconds["normalisation"] = time.perf_counter() - t
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2.0 * math.pi)
     if freqs[0] < RIGID_FREQUENCY_HZ:
         raise NumericalError(f"eigenmodes ({what}): lowest frequency {freqs[0]:.3g} Hz is below "

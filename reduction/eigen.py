@@ -1,16 +1,19 @@
 """Eigenmodes of K φ = ω² M φ: SLEPc, or block shift-and-invert Lanczos.
 
 Two methods on one direct Cholesky factorisation (MUMPS) of K − σM:
-"krylovschur" (the default): SLEPc's Krylov–Schur with shift-and-invert,
-one solve per basis vector; "block": reference.algebra.block_lanczos,
-whose solves take a block of right-hand sides at once (free bodies). For free bodies the six analytic rigid-body modes are
-deflated, so the elastic modes come out M-orthogonal to them. Each pair is
-checked by its residual; non-convergence raises ConvergenceError naming how
-many pairs converged.
+"krylovschur": SLEPc's Krylov–Schur with shift-and-invert, one solve per
+basis vector (supported bodies, and wherever asked for); "block" (the default
+for free bodies): reference.algebra.block_lanczos, whose solves take a block
+of right-hand sides at once. For free bodies the six analytic rigid-body modes
+are deflated, so the elastic modes come out M-orthogonal to them. Each pair is
+checked by its residual ‖Kφ − λMφ‖/(|λ| ‖φ‖) (:func:`pencil_residuals`, K and M
+each multiplied with all modes as one block); non-convergence raises
+ConvergenceError naming how many pairs converged.
 
 Solver options are a PETSc options dict under a prefix (default
 ``nomo_eigen_``); the defaults are in :data:`DEFAULT_OPTIONS` and any of them
-can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``.
+can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``
+(SLEPc's method; the block method takes ``eps_tol`` and the MUMPS ordering from ``options``).
 """
 from __future__ import annotations
 
@@ -46,10 +49,13 @@ DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
 STORAGES = ("sbaij", "aij")
 DEFAULT_STORAGE = "sbaij"
 # "krylovschur": SLEPc, one solve per basis vector; "block": block Lanczos (reference/algebra/block_lanczos.py),
-# MUMPS solves of a block of right-hand sides at once (free bodies). bench/bench_reduction.py times both side
-# by side; the default stays SLEPc's until the bench, run alone on the machine, shows the block method faster.
+# MUMPS solves of a block of right-hand sides at once. The default for a free body (rigid modes deflated, the
+# node coordinates given, M positive definite) is the block method: on the 156k-DOF panel (20 modes, tol 1e-10)
+# it took 1.3x the bound of one factorisation plus one solve per mode, SLEPc 2.1x, in one run of
+# `bench/bench_reduction.py --skip-scipy --skip-reduce` (a loaded machine; read the ratios). Every other problem
+# (supported bodies, constraints) stays with SLEPc.
 METHODS = ("krylovschur", "block")
-DEFAULT_METHOD = "krylovschur"
+DEFAULT_METHOD = "block"
 # Columns per block of the block method: on the 30k-DOF panel (20 modes, tol 1e-10; a loaded machine, so
 # read ratios to the factorisation time F) 8 columns took 13 steps (104 solves, 3.9 F), 12 took 11 (132,
 # 3.9 F), 16 took 10 (160, 4.4 F); 40 did not converge within 12n basis vectors.
@@ -86,6 +92,7 @@ class EigenResult:
     residuals: np.ndarray            # relative residual ‖Kφ − λMφ‖/(|λ| ‖φ‖) of each pair (pencil_residuals)
     iterations: int
     n_converged: int
+    method: str = "krylovschur"      # the method that solved it (METHODS)
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -133,14 +140,15 @@ def solve_eigen(
     """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
 
     Where the n-th eigenvalue is repeated, the rest of its eigenspace comes too (:func:`complete_cluster`,
-    as far as SLEPc converged it): more than n pairs then (SLEPc's method only; the block method returns n).
+    as far as SLEPc converged it; the block method converges the whole cluster): more than n pairs then.
 
     deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body); M-orthonormal
                for the block method.
     progress:  callable(str) for progress lines (rank 0 prints), or None.
     storage:   "sbaij" (symmetric block copies of K and M for the solve) or "aij" (as given); SLEPc only.
-    method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD`); "block" needs
-               ``coords`` and a positive definite M (a free body: it has no purification).
+    method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD` for a free body, i.e.
+               with ``deflation``, ``coords`` and a positive definite M, else "krylovschur"); "block" needs
+               ``coords`` and a positive definite M (it has no purification).
     coords:    (n_owned_nodes, 3) node coordinates (m): the block method's starting block is a function of them.
     timings:   a dict that receives the seconds of the solve's phases (SLEPc: "copies", "solve", "residuals";
                block: reference.algebra.block_lanczos's phases, "residuals"), or None.
@@ -153,7 +161,8 @@ def solve_eigen(
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
-    method = DEFAULT_METHOD if method is None else method
+    if method is None:   # the block method where it applies (a free body), else SLEPc
+        method = DEFAULT_METHOD if coords is not None and spd_mass and len(deflation) > 0 else "krylovschur"
     if method not in METHODS:
         raise InputError(f"eigen solve: method = {method!r} must be one of {', '.join(METHODS)}")
     if method == "block" and (coords is None or not spd_mass):
@@ -220,7 +229,7 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, t
     b = BLOCK_SIZE
     start = start_block(np.asarray(coords, dtype=float), b)
     res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
-                        prefix=prefix, solver_options=factor_options, progress=progress)
+                        prefix=prefix, solver_options=factor_options, progress=progress, cluster_tol=CLUSTER_TOL)
     timings.update(res.timings)
     timings["columns solved"] = res.solves
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
@@ -232,4 +241,4 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, t
         raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "
                              f"(limit {limit:.1e})")
     return EigenResult(eigenvalues=np.asarray(res.eigenvalues), vectors=list(res.vectors), residuals=residuals,
-                       iterations=res.steps, n_converged=n)
+                       iterations=res.steps, n_converged=len(res.eigenvalues), method="block")

@@ -34,7 +34,6 @@ from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
 from reduction.eigen import (
-    DEFAULT_METHOD,
     DEFAULT_OPTIONS,
     DEFAULT_SHIFT,
     RESIDUAL_LIMIT,
@@ -125,8 +124,9 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     constraints: PETSc Vecs c_i, modes satisfy c_iᵀφ = 0 exactly (interface supports, the clamped frame).
     rigid:       free bodies: prepend the six M-orthonormal rigid-body modes (kind "rigid").
     options:     SLEPc/PETSc options under ``prefix`` (reduction.eigen.DEFAULT_OPTIONS).
-    method:      reduction.eigen's method for a free body in the Buckens frame ("krylovschur", "block";
-                 None: reduction.eigen.DEFAULT_METHOD); the other problems use SLEPc.
+    method:      reduction.eigen's method ("krylovschur", "block"; None: reduction.eigen.DEFAULT_METHOD, the
+                 block method, for a free body in the Buckens frame, SLEPc for a supported one); the
+                 constrained problems use SLEPc.
     timings:     a dict that receives the seconds of the phases ("rigid modes", reduction.eigen.solve_eigen's
                  phases, "normalisation"; the constrained solves: "solve"), or None.
     """
@@ -159,6 +159,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
                         prefix=prefix, progress=progress, method=method, coords=coords, timings=seconds)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
+        used = r.method
     t = time.perf_counter()
     _mass_normalise(M, vecs, rig if free and frame == "buckens" else None)
     seconds["normalisation"] = time.perf_counter() - t
@@ -169,7 +170,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                              "supports or constraints)")
     prov = {"eigen": {"frame": frame if free else "supported", "n_constraints": len(constraints),
                       "shift": shift, "prefix": prefix, "options": {**DEFAULT_OPTIONS, **(options or {})},
-                      "method": "krylovschur" if constraints or not free else (method or DEFAULT_METHOD),
+                      "method": "krylovschur" if constraints else used,
                       "iterations": int(its), "n_converged": int(nconv), "max_residual": float(np.max(res))}}
     modes = ModeSet(vecs, ("eigen",) * len(vecs), freqs, tuple(f"eigen {i + 1}" for i in range(len(vecs))),
                     "mass", prov)

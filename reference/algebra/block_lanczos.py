@@ -66,7 +66,8 @@ DEPENDENT = 1e-10
 
 @dataclass(frozen=True, eq=False)
 class BlockLanczosResult:
-    """The n lowest eigenpairs above the shift, ascending; vectors M-normalised.
+    """The n lowest eigenpairs above the shift (more where ``cluster_tol`` completes a repeated n-th one),
+    ascending; vectors M-normalised.
 
     estimates: ‖Op x − θ x‖_M/|θ| of each pair (the transformed problem's relative residual)
     steps: block steps; solves: right-hand sides solved (columns of all blocks); basis: final basis size
@@ -159,10 +160,26 @@ class _Products:
         return self.mpi.allreduce(X.T @ Y)
 
 
+def _wanted(shift: float, theta: np.ndarray, n: int, cluster_tol: float | None) -> int:
+    """How many of the Ritz values ``theta`` (descending: λ = σ + 1/θ ascending) to converge for n wanted:
+    n, and with ``cluster_tol`` the rest of a repeated eigenvalue that the n-th one starts (λ relatively
+    within cluster_tol of the one before, as reduction.eigen.complete_cluster)."""
+    m = min(n, len(theta))
+    if cluster_tol is None:
+        return m
+    lam = shift + 1.0 / np.where(theta > 0, theta, np.nan)
+    while 0 < m < len(theta) and abs(lam[m] - lam[m - 1]) <= cluster_tol * abs(lam[m - 1]):
+        m += 1
+    return m
+
+
 def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np.ndarray,
                   deflation=(), tol: float = 1e-10, block: int | None = None, prefix: str = "nomo_eigen_",
-                  solver_options: dict | None = None, progress=None) -> BlockLanczosResult:
-    """The ``n`` eigenpairs of K x = λ M x nearest above ``shift`` (see the module docstring).
+                  solver_options: dict | None = None, progress=None,
+                  cluster_tol: float | None = None) -> BlockLanczosResult:
+    """The ``n`` eigenpairs of K x = λ M x nearest above ``shift`` (see the module docstring); with
+    ``cluster_tol``, more where the n-th eigenvalue is repeated: the rest of its eigenspace (the Ritz
+    values relatively within cluster_tol of each other), converged like the n.
 
     start:      (n_local, ≥ block) starting values (:func:`start_block`)
     deflation:  PETSc Vecs R, M-orthonormal, to keep the eigenvectors M-orthogonal to (rigid modes)
@@ -247,18 +264,21 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
                 j0, j1 = blocks[-1]
                 Hk = H[:j0, :j0]
                 theta, Y = np.linalg.eigh(0.5 * (Hk + Hk.T))
-                order = np.argsort(-theta)[:n]
+                order = np.argsort(-theta)
+                want = _wanted(shift, theta[order], n, cluster_tol)
+                order = order[:want]
                 theta, Y = theta[order], Y[:, order]
                 # Op x − θ x = V_new (L y_last): M-norm ‖L y_last‖ with the last block of y
                 p0, p1 = blocks[-2]
                 est = np.linalg.norm(H[j0:j1, p0:p1] @ Y[p0:p1, :], axis=0) / np.abs(theta)
                 n_conv = int(np.sum(est <= tol)) if len(theta) >= n else 0
                 if progress:
-                    progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, n)}/{n} pairs converged")
+                    progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, want)}/{want} pairs "
+                             "converged")
                 if len(theta) >= n and np.all(est <= tol) and np.all(theta > 0):
                     break
                 if m >= max_basis:
-                    raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {n} pairs with a basis of "
+                    raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {want} pairs with a basis of "
                                            f"{m} vectors (largest estimate {est.max():.1e}, tol {tol:.0e})")
             # the next block: Op V_last
             j0, j1 = blocks[-1]

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from reduction.eigen import solve_eigen
+from reduction.eigen import pencil_residuals, solve_eigen
 from reduction.eigenmodes import eigenmodes, rigid_body_modes
 from tests.reduction.bodies import bar
 
@@ -49,9 +49,43 @@ def _times(A, v):
     return y
 
 
+def test_pencil_residuals_are_the_one_by_one_residuals(body):
+    """The block residual ‖Kx − λMx‖/(|λ|‖x‖) equals the one computed Vec by Vec. Random x and λ of the order of
+    ‖K‖/‖M‖, so the residuals are O(1) and both computations agree to round-off, ~k ε (k ≤ 400 terms a row:
+    1e-13); a column mixed up with another or λ applied to the wrong column is off by O(1)."""
+    from petsc4py import PETSc
+
+    inf = PETSc.NormType.INFINITY
+    scale = body.K.norm(inf) / body.M.norm(inf)
+    lam = scale * np.array([1e-3, 3e-2, 1.0])
+    xs = []
+    for i in range(3):
+        x = body.K.createVecRight()
+        x.setRandom()
+        x.scale(1.0 + i)
+        xs.append(x)
+    r, mx = body.K.createVecLeft(), body.M.createVecLeft()
+    expected = []
+    for li, x in zip(lam, xs):
+        body.K.mult(x, r)
+        body.M.mult(x, mx)
+        r.axpy(-li, mx)
+        expected.append(r.norm() / (abs(li) * x.norm()))
+    got = pencil_residuals(body.K, body.M, lam, xs)
+    assert np.abs(got / np.array(expected) - 1.0).max() < 1e-12, (got, expected)
+    assert np.ptp(expected) > 0.1 * max(expected)          # distinct residuals: a permutation would show
+
+
 def test_block_method_needs_coordinates(body):
     with pytest.raises(InputError, match="coords"):
         solve_eigen(body.K, body.M, 4, method="block")
+
+
+def test_free_bodies_solve_by_the_block_method_by_default(body):
+    default = eigenmodes(body.K, body.M, 4, free=True, coords=body.coords)
+    assert default.provenance["eigen"]["method"] == "block"
+    rig = rigid_body_modes(body.M, body.coords)
+    assert solve_eigen(body.K, body.M, 4, deflation=rig.vectors).method == "krylovschur"   # no coordinates: SLEPc
 
 
 def test_block_method_for_one_mode(body):

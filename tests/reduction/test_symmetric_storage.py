@@ -17,7 +17,7 @@ from petsc4py import PETSc
 from core.errors import InputError
 from reduction.eigen import solve_eigen
 from reduction.eigenmodes import rigid_body_modes
-from reference.algebra.symmetric_storage import symmetric_copy
+from reference.algebra.symmetric_storage import symmetric_combination, symmetric_copy
 from tests.conftest import run_python
 from tests.reduction.bodies import bar
 from tests.reduction.scales import omega_max_sq, row_terms
@@ -57,12 +57,49 @@ def test_eigen_solve_same_frequencies_in_both_storages(body):
     assert np.all(np.abs(f[1] / f[0] - 1) <= bound), (np.abs(f[1] / f[0] - 1), bound)
 
 
+def _diagonal(A: PETSc.Mat) -> PETSc.Mat:
+    """A's diagonal as an AIJ matrix of A's layout: another nonzero pattern than A's."""
+    D = PETSc.Mat().createAIJ(A.getSizes(), bsize=A.getBlockSize(), nnz=(1, 0), comm=A.getComm())
+    D.setDiagonal(A.getDiagonal())
+    D.assemble()
+    assert len(D.getValuesCSR()[1]) == A.getLocalSize()[0] < len(A.getValuesCSR()[1])
+    return D
+
+
+@pytest.mark.roundoff
+@pytest.mark.parametrize("pattern", ["same", "different"])
+def test_combination_is_k_minus_sigma_m(body, pattern):
+    """symmetric_combination(K, B, −σ) x = K x − σ B x: on the CSR arrays where B has K's pattern (M), through
+    MatAXPY where it has not (M's diagonal). Each side sums the k ≤ row_terms + 1 terms of a row of
+    |K| + |σ||B| in another order, so ‖Sx − (Kx − σBx)‖ ≤ 3γ_k (‖K‖_∞ + |σ|‖B‖_∞)‖x‖ (one more rounding for
+    the combination of two products); a dropped triangle or a wrong sign of σ is off by ‖σBx‖ ≫ that."""
+    inf = PETSc.NormType.INFINITY
+    B = body.M if pattern == "same" else _diagonal(body.M)
+    sigma = -body.K.norm(inf) / B.norm(inf)    # σB as large as K: either part missing shows
+    S = symmetric_combination(body.K, B, -sigma)
+    assert S.getType().endswith("sbaij") and S.getBlockSize() == 3
+    x = body.K.createVecRight()
+    x.setRandom()
+    y, bx, z = body.K.createVecLeft(), body.K.createVecLeft(), body.K.createVecLeft()
+    body.K.mult(x, y)
+    B.mult(x, bx)
+    y.axpy(-sigma, bx)
+    S.mult(x, z)
+    z.axpy(-1.0, y)
+    bound = 3 * gamma(row_terms(body.K) + 1) * (body.K.norm(inf) + abs(sigma) * B.norm(inf)) * x.norm()
+    assert z.norm() <= bound, (z.norm() / bound)
+    assert bx.norm() * abs(sigma) > 1e6 * bound          # σB matters: the check could see it missing
+    S.destroy()
+
+
 def test_wrong_inputs_named(body):
     with pytest.raises(InputError, match="storage = 'dense'"):
         solve_eigen(body.K, body.M, 2, storage="dense")
     S = symmetric_copy(body.K)
     with pytest.raises(InputError, match="AIJ matrix"):
         symmetric_copy(S)
+    with pytest.raises(InputError, match="AIJ matrix"):
+        symmetric_combination(body.K, S, 1.0)
 
 
 SNIPPET = """

@@ -74,6 +74,14 @@ def boolean(src, where, value) -> bool:
     return value
 
 
+def available_memory_bytes() -> int | None:
+    """The physical memory available now (bytes), or None where the system does not say."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def mode_count(where: str, n: int, n_dofs: int, fix: str, ranks: int = 1) -> None:
     """InputError unless ``n`` eigenpairs can be computed of a problem with ``n_dofs`` DOFs (before any solve).
 
@@ -88,9 +96,8 @@ def mode_count(where: str, n: int, n_dofs: int, fix: str, ranks: int = 1) -> Non
         raise InputError(f"{where} = {n}: the body has {n_dofs} DOFs, enough for at most {most} modes (the "
                          f"eigensolver's basis holds max(2n, n + 15) vectors); {fix} or refine the mesh")
     need = 8.0 * ncv * n_dofs
-    try:
-        avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
+    avail = available_memory_bytes()
+    if avail is None:
         return
     if need > 0.5 * avail:
         raise InputError(f"{where} = {n}: the eigensolver's basis of {ncv} vectors × {n_dofs} DOFs needs "

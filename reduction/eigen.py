@@ -25,7 +25,8 @@ import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reference.algebra.block_lanczos import block_lanczos, mat_times_block, start_block
+from core.input_checks import available_memory_bytes
+from reference.algebra.block_lanczos import basis_columns, block_lanczos, mat_times_block, start_block
 from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.algebra.symmetric_storage import symmetric_copy
 
@@ -161,8 +162,9 @@ def solve_eigen(
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
-    if method is None:   # the block method where it applies (a free body), else SLEPc
-        method = DEFAULT_METHOD if coords is not None and spd_mass and len(deflation) > 0 else "krylovschur"
+    if method is None:   # the block method where it applies (a free body) and its basis fits, else SLEPc
+        method = DEFAULT_METHOD if (coords is not None and spd_mass and len(deflation) > 0
+                                    and _block_basis_fits(M, int(n), len(deflation))) else "krylovschur"
     if method not in METHODS:
         raise InputError(f"eigen solve: method = {method!r} must be one of {', '.join(METHODS)}")
     if method == "block" and (coords is None or not spd_mass):
@@ -220,6 +222,17 @@ def solve_eigen(
             solver.destroy()
         for c in copies:
             c.destroy()
+
+
+def _block_basis_fits(M: PETSc.Mat, n: int, n_deflation: int) -> bool:
+    """Whether the block method's largest basis and its M products (basis_columns) fit in half the memory
+    available (over all ranks); SLEPc's basis of max(2n, n + 15) vectors is what core.input_checks.mode_count
+    checks, and the block basis may grow to 12n columns. The same answer on every rank (all must agree)."""
+    avail = available_memory_bytes()
+    cols = basis_columns(n, BLOCK_SIZE, M.getSize()[0], n_deflation) + BLOCK_SIZE
+    fits = avail is None or 2 * 8.0 * cols * M.getSize()[0] <= 0.5 * avail
+    comm = M.getComm()
+    return comm.tompi4py().allreduce(int(fits)) == comm.getSize()
 
 
 def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, timings: dict) -> EigenResult:

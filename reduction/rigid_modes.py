@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from reference.algebra.block_lanczos import mat_times_block
+
 
 def rigid_mode_arrays(coords: np.ndarray, centre=(0.0, 0.0, 0.0)) -> np.ndarray:
     """(6, 3n) array: three translations, then rotations about x, y, z through ``centre``.
@@ -43,11 +45,14 @@ def _size_error(v, row):
 
 
 def null_space_residuals(K: PETSc.Mat, vecs: list[PETSc.Vec]) -> np.ndarray:
-    """||K r|| / (||K||_inf ||r||) for each vector: ~1e-14 for a true rigid mode."""
+    """||K r|| / (||K||_inf ||r||) for each vector: ~1e-14 for a true rigid mode.
+
+    K is multiplied with all vectors as one block (one pass over K; reference.algebra.block_lanczos).
+    """
+    if not vecs:
+        return np.zeros(0)
     norm_k = K.norm(PETSc.NormType.INFINITY)
-    out = []
-    y = K.createVecLeft()
-    for r in vecs:
-        K.mult(r, y)
-        out.append(y.norm() / (norm_k * r.norm()))
-    return np.array(out)
+    X = np.column_stack([r.getArray(readonly=True) for r in vecs])
+    KX = mat_times_block(K, X)
+    sq = K.getComm().tompi4py().allreduce(np.stack([np.einsum("ij,ij->j", KX, KX), np.einsum("ij,ij->j", X, X)]))
+    return np.sqrt(sq[0]) / (norm_k * np.sqrt(sq[1]))

@@ -53,7 +53,7 @@ from core.errors import ConvergenceError, InputError, NumericalError
 from reference.algebra.direct import DirectSolver
 from reference.algebra.symmetric_storage import symmetric_combination
 
-__all__ = ["BlockLanczosResult", "block_lanczos", "dense_matrix", "mat_times_block", "start_block"]
+__all__ = ["BlockLanczosResult", "basis_columns", "block_lanczos", "dense_matrix", "mat_times_block", "start_block"]
 
 # The block grows the Krylov space until n pairs converge or the basis reaches this many times n columns.
 MAX_BASIS_FACTOR = 12
@@ -160,6 +160,12 @@ class _Products:
         return self.mpi.allreduce(X.T @ Y)
 
 
+def basis_columns(n: int, b: int, n_global: int, n_deflation: int = 0) -> int:
+    """The most basis columns block_lanczos may build for n pairs in blocks of b (it keeps them and their
+    products with M: 2 × 8 bytes × (this + b) per local row at most)."""
+    return min(max(MAX_BASIS_FACTOR * n, MIN_BLOCKS * b), n_global - n_deflation)
+
+
 def _wanted(shift: float, theta: np.ndarray, n: int, cluster_tol: float | None) -> int:
     """How many of the Ritz values ``theta`` (descending: λ = σ + 1/θ ascending) to converge for n wanted:
     n, and with ``cluster_tol`` the rest of a repeated eigenvalue that the n-th one starts (λ relatively
@@ -205,7 +211,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         ops = _Products(M, solver)
         R = np.column_stack([r.getArray(readonly=True) for r in deflation]) if deflation else np.zeros((n_local, 0))
         MR = ops.mult_M(R) if R.shape[1] else R
-        max_basis = min(max(MAX_BASIS_FACTOR * n, MIN_BLOCKS * b), n_global - R.shape[1])
+        max_basis = basis_columns(n, b, n_global, R.shape[1])
         # the basis and its products with M, preallocated (columns [0, m) in use)
         Vbuf = np.empty((n_local, max_basis + b), order="F")
         MVbuf = np.empty((n_local, max_basis + b), order="F")

@@ -13,7 +13,8 @@ ConvergenceError naming how many pairs converged.
 Solver options are a PETSc options dict under a prefix (default
 ``nomo_eigen_``); the defaults are in :data:`DEFAULT_OPTIONS` and any of them
 can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``
-(SLEPc's method; the block method takes ``eps_tol`` and the MUMPS ordering from ``options``).
+(SLEPc's method; the block method takes ``eps_tol``, ``eps_max_it`` (block steps) and the MUMPS
+ordering from ``options``).
 """
 from __future__ import annotations
 
@@ -241,8 +242,10 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, t
     factor_options = {"mat_mumps_icntl_7": options.get("st_mat_mumps_icntl_7", DEFAULT_OPTIONS["st_mat_mumps_icntl_7"])}
     b = BLOCK_SIZE
     start = start_block(np.asarray(coords, dtype=float), b)
+    max_steps = int(options.get("eps_max_it", DEFAULT_OPTIONS["eps_max_it"]))     # an iteration: one block step
     res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
-                        prefix=prefix, solver_options=factor_options, progress=progress, cluster_tol=CLUSTER_TOL)
+                        prefix=prefix, solver_options=factor_options, progress=progress, cluster_tol=CLUSTER_TOL,
+                        max_steps=max_steps)
     timings.update(res.timings)
     timings["columns solved"] = res.solves
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).

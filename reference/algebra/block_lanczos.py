@@ -182,7 +182,7 @@ def _wanted(shift: float, theta: np.ndarray, n: int, cluster_tol: float | None) 
 def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np.ndarray,
                   deflation=(), tol: float = 1e-10, block: int | None = None, prefix: str = "nomo_eigen_",
                   solver_options: dict | None = None, progress=None,
-                  cluster_tol: float | None = None) -> BlockLanczosResult:
+                  cluster_tol: float | None = None, max_steps: int | None = None) -> BlockLanczosResult:
     """The ``n`` eigenpairs of K x = λ M x nearest above ``shift`` (see the module docstring); with
     ``cluster_tol``, more where the n-th eigenvalue is repeated: the rest of its eigenspace (the Ritz
     values relatively within cluster_tol of each other), converged like the n.
@@ -191,6 +191,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
     deflation:  PETSc Vecs R, M-orthonormal, to keep the eigenvectors M-orthogonal to (rigid modes)
     block:      columns per block (default n + 4, at most the columns of ``start``)
     prefix:     options prefix of the factorisation of K − σM (a MUMPS Cholesky, reference.algebra.direct)
+    max_steps:  block solves at most (None: until the basis reaches basis_columns)
     """
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise InputError(f"block Lanczos: number of pairs n = {n!r} must be a whole number >= 1")
@@ -279,12 +280,13 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
                 est = np.linalg.norm(H[j0:j1, p0:p1] @ Y[p0:p1, :], axis=0) / np.abs(theta)
                 n_conv = int(np.sum(est <= tol)) if len(theta) >= n else 0
                 if progress:
-                    progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, want)}/{want} pairs "
-                             "converged")
+                    progress(f"eigen (block Lanczos): step {steps}, basis {j0}, {min(n_conv, want)}/{max(want, n)} "
+                             "pairs converged")
                 if len(theta) >= n and np.all(est <= tol) and np.all(theta > 0):
                     break
-                if m >= max_basis:
-                    raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {want} pairs with a basis of "
+                if m >= max_basis or (max_steps is not None and steps >= max_steps):
+                    raise ConvergenceError(f"block Lanczos did not converge: {n_conv} of {max(want, n)} pairs after {steps} "
+                                           f"block steps with a basis of "
                                            f"{m} vectors (largest estimate {est.max():.1e}, tol {tol:.0e})")
             # the next block: Op V_last
             j0, j1 = blocks[-1]

@@ -95,6 +95,7 @@ class EigenResult:
     iterations: int
     n_converged: int
     method: str = "krylovschur"      # the method that solved it (METHODS)
+    mass_vectors: np.ndarray | None = field(default=None, repr=False)   # (n_local, m) M φ (block method), or None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -107,18 +108,20 @@ def vecs_block(vectors) -> np.ndarray:
     return np.column_stack([v.getArray(readonly=True) for v in vectors])
 
 
-def pencil_residuals(K: PETSc.Mat, M: PETSc.Mat, eigenvalues, vectors) -> np.ndarray:
+def pencil_residuals(K: PETSc.Mat, M: PETSc.Mat, eigenvalues, vectors, mass_vectors=None) -> np.ndarray:
     """The relative residual ‖K x − λ M x‖ / (|λ| ‖x‖) (2-norms) of each pair (λ, x) of the pencil.
 
     The check every eigen solve of nomo applies to its pairs (the formula of SLEPc's relative error).
     K and M are each multiplied with all vectors as one block (reference.algebra.block_lanczos.mat_times_block:
     the matrix read once, not once per pair: 20 pairs on the 156k-DOF panel 0.5 s instead of 2.5 s).
+    mass_vectors: (n_local, m) M x where the solver has them (the block method's kept products), else None.
     """
     lam = np.asarray(eigenvalues, dtype=float)
     if len(lam) == 0:
         return np.zeros(0)
     X = vecs_block(vectors)
-    R = mat_times_block(K, X) - mat_times_block(M, X) * lam
+    MX = mat_times_block(M, X) if mass_vectors is None else mass_vectors
+    R = mat_times_block(K, X) - MX * lam
     mpi = K.getComm().tompi4py()
     r2, x2 = mpi.allreduce(np.stack([np.einsum("ij,ij->j", R, R), np.einsum("ij,ij->j", X, X)]))
     return np.sqrt(r2) / (np.abs(lam) * np.sqrt(x2))
@@ -250,11 +253,12 @@ def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, t
     timings["columns solved"] = res.solves
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
     t = time.perf_counter()
-    residuals = pencil_residuals(K, M, res.eigenvalues, res.vectors)
+    residuals = pencil_residuals(K, M, res.eigenvalues, res.vectors, res.mass_vectors)
     timings["residuals"] = time.perf_counter() - t
     limit = max(100.0 * tol, RESIDUAL_LIMIT)
     if not residuals.max() <= limit:
         raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "
                              f"(limit {limit:.1e})")
     return EigenResult(eigenvalues=np.asarray(res.eigenvalues), vectors=list(res.vectors), residuals=residuals,
-                       iterations=res.steps, n_converged=len(res.eigenvalues), method="block")
+                       iterations=res.steps, n_converged=len(res.eigenvalues), method="block",
+                       mass_vectors=res.mass_vectors)

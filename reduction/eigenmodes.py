@@ -155,13 +155,14 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
         t = time.perf_counter()
         lam, vecs, res, its, nconv = _solve_constrained(K, M, n, constraints, shift, options, prefix, progress)
         seconds["solve"] = time.perf_counter() - t
+        mass_vectors = None
     else:
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
                         prefix=prefix, progress=progress, method=method, coords=coords, timings=seconds)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
-        used = r.method
+        used, mass_vectors = r.method, r.mass_vectors
     t = time.perf_counter()
-    _mass_normalise(M, vecs, rig if free and frame == "buckens" else None)
+    _mass_normalise(M, vecs, rig if free and frame == "buckens" else None, mass_vectors)
     seconds["normalisation"] = time.perf_counter() - t
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2.0 * math.pi)
     if freqs[0] < RIGID_FREQUENCY_HZ:
@@ -181,19 +182,20 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     return modes
 
 
-def _mass_normalise(M: PETSc.Mat, vecs: list, rig: ModeSet | None) -> None:
+def _mass_normalise(M: PETSc.Mat, vecs: list, rig: ModeSet | None, mass_vectors=None) -> None:
     """Scale each Vec of ``vecs`` to φᵀMφ = 1 (SLEPc's B-normalisation, made explicit), in place; with ``rig``
     (the Buckens frame) first project the rigid modes out, φ ← φ − R Rᵀ M φ.
 
     Deflation leaves RᵀMφ at the solver's accuracy (~1e-7 measured on a 1.6k-DOF bar), not round-off; the
     mean-axis conditions are imposed exactly by the projection (K R = 0, so the eigen residual does not change).
     M is multiplied with all vectors as one block (2 products per mode one by one took 2.5 s for 20 modes
-    on the 156k-DOF panel, the block 0.3 s).
+    on the 156k-DOF panel, the block 0.3 s). ``mass_vectors``: M φ where the solver has them (the block
+    method's kept products), else None (one block product here).
     """
     if not vecs:
         return
     X = vecs_block(vecs)
-    MX = mat_times_block(M, X)
+    MX = mat_times_block(M, X) if mass_vectors is None else np.array(mass_vectors, dtype=float)
     mpi = M.getComm().tompi4py()
     if rig is not None:
         R = rig.local_array()

@@ -71,6 +71,8 @@ class BlockLanczosResult:
 
     estimates: ‖Op x − θ x‖_M/|θ| of each pair (the transformed problem's relative residual)
     steps: block steps; solves: right-hand sides solved (columns of all blocks); basis: final basis size
+    mass_vectors: (n_local, k) M x of each returned vector, from the kept products M V (each block's
+             product with M, computed after its orthogonalisation, combined as V is: round-off, no recurrence)
     timings: seconds of forming K − σM (its symmetric copy), the factorisation, the block solves, the
              products with M and the rest (orthogonalisation, Rayleigh–Ritz, the Ritz vectors)
     """
@@ -82,6 +84,7 @@ class BlockLanczosResult:
     solves: int
     basis: int
     timings: dict = field(default_factory=dict)
+    mass_vectors: np.ndarray | None = field(default=None, repr=False)
 
 
 def start_block(coords: np.ndarray, b: int) -> np.ndarray:
@@ -294,6 +297,7 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
             steps += 1
             solves += j1 - j0
         X = Vbuf[:, :Hk.shape[0]] @ Y
+        MX = MVbuf[:, :Hk.shape[0]] @ Y
         lam = float(shift) + 1.0 / theta
         order = np.argsort(lam)
         vecs = []
@@ -306,7 +310,8 @@ def block_lanczos(K: PETSc.Mat, M: PETSc.Mat, n: int, *, shift: float, start: np
         total = time.perf_counter() - t_start
         timings = {"shifted matrix": t_shifted, "factorisation": t_factor, **ops.seconds}
         timings["other"] = total - sum(timings.values())
-        return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, m, timings)
+        return BlockLanczosResult(lam[order], vecs, est[order], steps, solves, m, timings,
+                                  np.ascontiguousarray(MX[:, order]))
     finally:
         if solver is not None:
             solver.destroy()

@@ -5,15 +5,18 @@
     .venv/bin/python bench/bench_reduction.py --large [--size 0.0165] [--ranks 1 2] [--modes 20]
 
 1. Eigen solve, 20 elastic modes of the free panel, same matrices and tolerance:
-   ours (reduction.eigenmodes: SLEPc Krylov–Schur, shift-and-invert with a MUMPS
-   Cholesky factor, the six rigid modes deflated) against scipy.sparse.linalg.eigsh
-   with shift-invert on K, M converted to CSR — default ``eigsh(sigma=...)`` (SuperLU,
-   COLAMD) and eigsh given ``splu(K − σM, permc_spec="MMD_AT_PLUS_A")`` as OPinv, scipy's
-   best ordering here (about 2x faster than the default). eigsh cannot deflate, so it computes
-   20 + 6 pairs and the six rigid ones are dropped. Targets: ours >= 4x faster than
-   the default, >= 3x faster than the splu variant, and within 1.5x of the bound, one
-   factorisation of K − σM plus one solve per wanted mode (timed in the same run); the
-   frequencies must agree. The block method (reduction.eigen, method "block") is timed too.
+   reduction.eigenmodes with the block method (reference/algebra/block_lanczos.py, the
+   default for free bodies: MUMPS block solves of 8 right-hand sides, the six rigid modes
+   deflated) and with SLEPc's Krylov–Schur (shift-and-invert, MUMPS Cholesky, one solve per
+   basis vector), each with its phases (SLEPc's factorisation, solves and orthogonalisation
+   from PETSc's log), against the bound: one factorisation of K − σM plus one solve per
+   wanted mode, timed in the same run. Then scipy.sparse.linalg.eigsh with shift-invert on
+   K, M converted to CSR — default ``eigsh(sigma=...)`` (SuperLU, COLAMD) and eigsh given
+   ``splu(K − σM, permc_spec="MMD_AT_PLUS_A")`` as OPinv, scipy's best ordering here (about
+   2x faster than the default). eigsh cannot deflate, so it computes 20 + 6 pairs and the
+   six rigid ones are dropped. Targets: the eigen solve within 1.5x of the bound, >= 4x
+   faster than default eigsh and >= 3x faster than the splu variant; the frequencies must
+   agree.
 2. Frequency-response modes for every carried load of all the panel's interfaces
    (reduction.frm: one factorisation of K − ω₀²M, the loads solved as one block) against
    the 20-mode eigen solve (target: less time).
@@ -417,19 +420,19 @@ def main(argv=None) -> int:
     print(f"\n1. eigen solve: {args.modes} elastic modes, tol {args.tol:g}, 1 rank")
     eig = bench_eigen(model, args.modes, args.tol, args.skip_scipy)
     result["eigen"] = eig
-    rows = [("ours (SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated)", eig["ours_s"], None, None)]
+    rows = [("SLEPc KS, sinvert, MUMPS Cholesky, rigid deflated", eig["ours_s"], None, None)]
     bound = eig["bound_s"]
     print(f"   bound: one factorisation {eig['bound_factor_s']:.2f} s + {args.modes} solves {eig['bound_solves_s']:.2f} s "
           f"({1e3 * eig['bound_solves_s'] / args.modes:.0f} ms each; in a block of 8 / 20: "
           + " / ".join(f"{v:.0f}" for v in eig["block_solve_ms_per_column"].values()) + f" ms a column) = {bound:.2f} s")
     sb, sp_ = eig["ours_breakdown"], eig["ours_phases"]
-    print(f"   SLEPc Krylov-Schur: {eig['ours_s']:.2f} s = {_ratio(eig['ours_s'], bound)} of the bound (target <= 1.5x): "
+    print(f"   SLEPc Krylov-Schur (method 'krylovschur'): {eig['ours_s']:.2f} s = {_ratio(eig['ours_s'], bound)} of the bound (target <= 1.5x): "
           + ", ".join(f"{k} {v:.2f}" for k, v in sp_.items()) + f" s; in its solve: factorisation "
           f"{sb['factorisation']:.2f}, {sb['n_solves']} solves {sb['solves']:.2f}, orthogonalisation "
           f"{sb['orthogonalisation']:.2f}, rest {sb['rest']:.2f} s (set-up, products with M)")
     bp = dict(eig["block_phases"])
     cols = bp.pop("columns solved", 0)
-    print(f"   block Lanczos (reduction.eigen method 'block', {eig['block_steps']} block steps, {cols} columns solved): "
+    print(f"   block Lanczos (method 'block', the default for free bodies, {eig['block_steps']} block steps, {cols} columns solved): "
           f"{eig['block_s']:.2f} s = {_ratio(eig['block_s'], bound)} of the bound (target <= 1.5x), "
           f"{_ratio(eig['block_s'], eig['ours_s'])} of SLEPc's: " + ", ".join(f"{k} {v:.2f}" for k, v in bp.items())
           + f" s; max |f/f_ours - 1| {eig['block_diff']:.1e}")
@@ -437,7 +440,7 @@ def main(argv=None) -> int:
         rows += [("eigsh(sigma) default (SuperLU COLAMD)", eig["eigsh_default_s"], 4.0, "eigsh_default"),
                  (f"eigsh + splu MMD_AT_PLUS_A (factor {eig['eigsh_splu_factor_s']:.1f} s)", eig["eigsh_splu_s"], 3.0,
                   "eigsh_splu")]
-    rows.append(("block Lanczos (reduction.eigen method 'block')", eig["block_s"], None, None))
+    rows.append(("block Lanczos (the default for free bodies)", eig["block_s"], None, None))
     print(f"   {'solver':<58} {'time s':>8} {'SLEPc faster':>13} {'block faster':>13} {'target':>20}  "
           "max |f/f_ours - 1| Ritz, RQ")
     for name, sec, target, key in rows:
@@ -458,8 +461,8 @@ def main(argv=None) -> int:
     result["frm"] = fr
     print(f"   {fr['n_loads']} loads ({fr['interfaces']} interfaces) at ω₀/2π = {fr['omega0_hz']:.4g} Hz: "
           f"{fr['frm_s']:.2f} s, {fr['factorisations']} factorisation(s), {fr['negative_pivots']} negative pivots; "
-          f"eigen solve {eig['ours_s']:.2f} s -> frm/eigen = {fr['frm_s'] / eig['ours_s']:.2f} "
-          f"(target < 1: {'ok' if fr['frm_s'] < eig['ours_s'] else 'MISSED'})")
+          f"eigen solve (block, the default) {eig['block_s']:.2f} s -> frm/eigen = {fr['frm_s'] / eig['block_s']:.2f} "
+          f"(target < 1: {'ok' if fr['frm_s'] < eig['block_s'] else 'MISSED'})")
     for A in (model.K, model.M):
         A.destroy()
     del model

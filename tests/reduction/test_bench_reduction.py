@@ -20,6 +20,8 @@ def test_bench_reduction_quick_runs_and_checks_itself(tmp_path):
     res = json.loads(out.read_text())
     assert res["n_dofs"] > 10000 and len(res["eigen"]["ours_hz"]) == 20
     assert res["eigen"]["agree"], res["eigen"]             # eigsh and SLEPc give the same frequencies
+    # the block method (the default for free bodies) gives SLEPc's, to the Rayleigh-quotient agreement of the bench
+    assert res["eigen"]["block_diff"] < 1e-8, res["eigen"]["block_diff"]
     assert res["frm"]["factorisations"] == 1 and res["frm"]["n_loads"] == 21
     for ranks in ("1", "2"):
         assert "error" not in res["reduce"][ranks], res["reduce"][ranks]

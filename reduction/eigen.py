@@ -1,27 +1,33 @@
 """Eigenmodes of K φ = ω² M φ: SLEPc, or block shift-and-invert Lanczos.
 
 Two methods on one direct Cholesky factorisation (MUMPS) of K − σM:
-"krylovschur" (the default): SLEPc's Krylov–Schur with shift-and-invert,
-one solve per basis vector; "block": reference.algebra.block_lanczos,
-whose solves take a block of right-hand sides at once (free bodies). For free bodies the six analytic rigid-body modes are
-deflated, so the elastic modes come out M-orthogonal to them. Each pair is
-checked by its residual; non-convergence raises ConvergenceError naming how
-many pairs converged.
+"krylovschur": SLEPc's Krylov–Schur with shift-and-invert, one solve per
+basis vector (supported bodies, and wherever asked for); "block" (the default
+for free bodies): reference.algebra.block_lanczos, whose solves take a block
+of right-hand sides at once. For free bodies the six analytic rigid-body modes
+are deflated, so the elastic modes come out M-orthogonal to them. Each pair is
+checked by its residual ‖Kφ − λMφ‖/(|λ| ‖φ‖) (:func:`pencil_residuals`, K and M
+each multiplied with all modes as one block); non-convergence raises
+ConvergenceError naming how many pairs converged.
 
 Solver options are a PETSc options dict under a prefix (default
 ``nomo_eigen_``); the defaults are in :data:`DEFAULT_OPTIONS` and any of them
-can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``.
+can be overridden through PETSC_OPTIONS, e.g. ``PETSC_OPTIONS="-nomo_eigen_eps_tol 1e-12"``
+(SLEPc's method; the block method takes ``eps_tol``, ``eps_max_it`` (block steps) and the MUMPS
+ordering from ``options``).
 """
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
-from reference.algebra.block_lanczos import block_lanczos, start_block
+from core.input_checks import available_memory_bytes
+from reference.algebra.block_lanczos import basis_columns, block_lanczos, mat_times_block, start_block
 from reference.algebra.eigen import EigenProblem, EigenSolver
 from reference.algebra.symmetric_storage import symmetric_copy
 
@@ -45,10 +51,13 @@ DEFAULT_SHIFT = -(2.0 * math.pi) ** 2
 STORAGES = ("sbaij", "aij")
 DEFAULT_STORAGE = "sbaij"
 # "krylovschur": SLEPc, one solve per basis vector; "block": block Lanczos (reference/algebra/block_lanczos.py),
-# MUMPS solves of a block of right-hand sides at once (free bodies). bench/bench_reduction.py times both side
-# by side; the default stays SLEPc's until the bench, run alone on the machine, shows the block method faster.
+# MUMPS solves of a block of right-hand sides at once. The default for a free body (rigid modes deflated, the
+# node coordinates given, M positive definite) is the block method: on the 156k-DOF panel (20 modes, tol 1e-10)
+# it took 1.29x and 1.44x the bound of one factorisation plus one solve per mode, SLEPc 2.52x and 2.25x, in two
+# runs of `bench/bench_reduction.py --skip-reduce --touch-gb 3` (a loaded machine; read the ratios of one run).
+# Every other problem (supported bodies, constraints) stays with SLEPc.
 METHODS = ("krylovschur", "block")
-DEFAULT_METHOD = "krylovschur"
+DEFAULT_METHOD = "block"
 # Columns per block of the block method: on the 30k-DOF panel (20 modes, tol 1e-10; a loaded machine, so
 # read ratios to the factorisation time F) 8 columns took 13 steps (104 solves, 3.9 F), 12 took 11 (132,
 # 3.9 F), 16 took 10 (160, 4.4 F); 40 did not converge within 12n basis vectors.
@@ -82,14 +91,40 @@ class EigenResult:
 
     eigenvalues: np.ndarray          # ω² in (rad/s)²
     vectors: list = field(repr=False)  # PETSc.Vec each
-    residuals: np.ndarray            # SLEPc relative residual of each pair
+    residuals: np.ndarray            # relative residual ‖Kφ − λMφ‖/(|λ| ‖φ‖) of each pair (pencil_residuals)
     iterations: int
     n_converged: int
+    method: str = "krylovschur"      # the method that solved it (METHODS)
+    mass_vectors: np.ndarray | None = field(default=None, repr=False)   # (n_local, m) M φ (block method), or None
 
     @property
     def frequencies_hz(self) -> np.ndarray:
         """Frequencies √ω² / 2π (Hz), one per eigenvalue; 0 where ω² < 0."""
         return np.sqrt(np.clip(self.eigenvalues, 0.0, None)) / (2.0 * math.pi) * np.sign(self.eigenvalues)
+
+
+def vecs_block(vectors) -> np.ndarray:
+    """(n_local, m) copy of this rank's rows of the PETSc Vecs ``vectors``."""
+    return np.column_stack([v.getArray(readonly=True) for v in vectors])
+
+
+def pencil_residuals(K: PETSc.Mat, M: PETSc.Mat, eigenvalues, vectors, mass_vectors=None) -> np.ndarray:
+    """The relative residual ‖K x − λ M x‖ / (|λ| ‖x‖) (2-norms) of each pair (λ, x) of the pencil.
+
+    The check every eigen solve of nomo applies to its pairs (the formula of SLEPc's relative error).
+    K and M are each multiplied with all vectors as one block (reference.algebra.block_lanczos.mat_times_block:
+    the matrix read once, not once per pair: 20 pairs on the 156k-DOF panel 0.5 s instead of 2.5 s).
+    mass_vectors: (n_local, m) M x where the solver has them (the block method's kept products), else None.
+    """
+    lam = np.asarray(eigenvalues, dtype=float)
+    if len(lam) == 0:
+        return np.zeros(0)
+    X = vecs_block(vectors)
+    MX = mat_times_block(M, X) if mass_vectors is None else mass_vectors
+    R = mat_times_block(K, X) - MX * lam
+    mpi = K.getComm().tompi4py()
+    r2, x2 = mpi.allreduce(np.stack([np.einsum("ij,ij->j", R, R), np.einsum("ij,ij->j", X, X)]))
+    return np.sqrt(r2) / (np.abs(lam) * np.sqrt(x2))
 
 
 def solve_eigen(
@@ -105,19 +140,23 @@ def solve_eigen(
     storage: str = DEFAULT_STORAGE,
     method: str | None = None,
     coords=None,
+    timings: dict | None = None,
 ) -> EigenResult:
     """The ``n`` eigenpairs of K φ = λ M φ nearest above ``shift`` (the lowest ones).
 
     Where the n-th eigenvalue is repeated, the rest of its eigenspace comes too (:func:`complete_cluster`,
-    as far as SLEPc converged it): more than n pairs then (SLEPc's method only; the block method returns n).
+    as far as SLEPc converged it; the block method converges the whole cluster): more than n pairs then.
 
     deflation: PETSc Vecs spanning a space to exclude (the rigid-body modes of a free body); M-orthonormal
                for the block method.
     progress:  callable(str) for progress lines (rank 0 prints), or None.
     storage:   "sbaij" (symmetric block copies of K and M for the solve) or "aij" (as given); SLEPc only.
-    method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD`); "block" needs
-               ``coords`` and a positive definite M (a free body: it has no purification).
+    method:    "krylovschur" or "block" (:data:`METHODS`; None: :data:`DEFAULT_METHOD` for a free body, i.e.
+               with ``deflation``, ``coords`` and a positive definite M, else "krylovschur"); "block" needs
+               ``coords`` and a positive definite M (it has no purification).
     coords:    (n_owned_nodes, 3) node coordinates (m): the block method's starting block is a function of them.
+    timings:   a dict that receives the seconds of the solve's phases (SLEPc: "copies", "solve", "residuals";
+               block: reference.algebra.block_lanczos's phases, "residuals"), or None.
     """
     if int(n) != n or n < 1:
         raise InputError(f"number of modes n = {n!r}: must be a whole number >= 1 (--n)")
@@ -127,7 +166,9 @@ def solve_eigen(
     # space of M. A consistent mass matrix with a positive diagonal (no Dirichlet-zeroed rows) is SPD
     # and has none: skipping it took 27.9 s -> 15.2 s on the 156k-DOF panel (20 modes).
     spd_mass = M.getDiagonal().min()[1] > 0.0
-    method = DEFAULT_METHOD if method is None else method
+    if method is None:   # the block method where it applies (a free body) and its basis fits, else SLEPc
+        method = DEFAULT_METHOD if (coords is not None and spd_mass and len(deflation) > 0
+                                    and _block_basis_fits(M, int(n), len(deflation))) else "krylovschur"
     if method not in METHODS:
         raise InputError(f"eigen solve: method = {method!r} must be one of {', '.join(METHODS)}")
     if method == "block" and (coords is None or not spd_mass):
@@ -137,25 +178,32 @@ def solve_eigen(
     n = int(n)
     if method == "block":
         return _solve_block(K, M, n, deflation, shift, {**DEFAULT_OPTIONS, **(options or {})}, prefix, progress,
-                            coords)
+                            coords, timings if timings is not None else {})
     merged = {**DEFAULT_OPTIONS, **({"eps_purify": 0} if spd_mass else {}), **(options or {})}
     # The user's PETSC_OPTIONS win over these defaults; the solver removes them again after the solve.
     copies = []
     solver = None
+    seconds = timings if timings is not None else {}
+    t = time.perf_counter()
     try:
         if storage == "sbaij":
             copies = [symmetric_copy(K), symmetric_copy(M)]
+        seconds["copies"] = time.perf_counter() - t
         A, B = copies if copies else (K, M)
         problem = EigenProblem(A, B, problem_type="GHEP", which="target_real", target=shift, shift=shift,
                                transform="sinvert", deflation=tuple(deflation))
         solver = EigenSolver(problem, n, prefix=prefix, defaults=merged, progress=progress, label="eigen",
                              hint=f"raise -{prefix}eps_max_it or check the supports")
-        solution = solver.solve(errors=True, vectors_like=K)
+        t = time.perf_counter()
+        solution = solver.solve(vectors_like=K)
+        seconds["solve"] = time.perf_counter() - t
         nconv, its, tol = solution.n_converged, solution.iterations, solution.tol
-        pairs = [(pair.value.real, pair.vector, pair.error) for pair in solution.pairs]
-        pairs.sort(key=lambda p: p[0])
+        pairs = sorted(((pair.value.real, pair.vector) for pair in solution.pairs), key=lambda p: p[0])
         pairs = pairs[:complete_cluster([p[0] for p in pairs], n)]
-        residuals = np.array([p[2] for p in pairs])
+        # the returned pairs only (SLEPc's computeError of every converged pair took two products each)
+        t = time.perf_counter()
+        residuals = pencil_residuals(K, M, [p[0] for p in pairs], [p[1] for p in pairs])
+        seconds["residuals"] = time.perf_counter() - t
         worst = float(residuals.max())
         # SLEPc converges on its own residual estimate; the explicitly computed one can be
         # larger for ill-conditioned pencils (one Q2 hexahedron across a slender bar: 2.5e-8
@@ -180,25 +228,37 @@ def solve_eigen(
             c.destroy()
 
 
-def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords) -> EigenResult:
+def _block_basis_fits(M: PETSc.Mat, n: int, n_deflation: int) -> bool:
+    """Whether the block method's largest basis and its M products (basis_columns) fit in half the memory
+    available (over all ranks); SLEPc's basis of max(2n, n + 15) vectors is what core.input_checks.mode_count
+    checks, and the block basis may grow to 12n columns. The same answer on every rank (all must agree)."""
+    avail = available_memory_bytes()
+    cols = basis_columns(n, BLOCK_SIZE, M.getSize()[0], n_deflation) + BLOCK_SIZE
+    fits = avail is None or 2 * 8.0 * cols * M.getSize()[0] <= 0.5 * avail
+    comm = M.getComm()
+    return comm.tompi4py().allreduce(int(fits)) == comm.getSize()
+
+
+def _solve_block(K, M, n, deflation, shift, options, prefix, progress, coords, timings: dict) -> EigenResult:
     """solve_eigen's block method: block Lanczos, then the residual check of every returned pair."""
     tol = float(options.get("eps_tol", DEFAULT_OPTIONS["eps_tol"]))
     factor_options = {"mat_mumps_icntl_7": options.get("st_mat_mumps_icntl_7", DEFAULT_OPTIONS["st_mat_mumps_icntl_7"])}
     b = BLOCK_SIZE
     start = start_block(np.asarray(coords, dtype=float), b)
+    max_steps = int(options.get("eps_max_it", DEFAULT_OPTIONS["eps_max_it"]))     # an iteration: one block step
     res = block_lanczos(K, M, n, shift=shift, start=start, deflation=tuple(deflation), tol=tol, block=b,
-                        prefix=prefix, solver_options=factor_options, progress=progress)
+                        prefix=prefix, solver_options=factor_options, progress=progress, cluster_tol=CLUSTER_TOL,
+                        max_steps=max_steps)
+    timings.update(res.timings)
+    timings["columns solved"] = res.solves
     # The explicit residual of the original pencil, as for SLEPc's pairs (see solve_eigen).
-    residuals = np.empty(n)
-    r, mx = K.createVecLeft(), M.createVecLeft()
-    for i, (lam, x) in enumerate(zip(res.eigenvalues, res.vectors)):
-        K.mult(x, r)
-        M.mult(x, mx)
-        r.axpy(-lam, mx)
-        residuals[i] = r.norm() / (abs(lam) * x.norm())
+    t = time.perf_counter()
+    residuals = pencil_residuals(K, M, res.eigenvalues, res.vectors, res.mass_vectors)
+    timings["residuals"] = time.perf_counter() - t
     limit = max(100.0 * tol, RESIDUAL_LIMIT)
     if not residuals.max() <= limit:
         raise NumericalError(f"eigenpairs fail their residual check: max relative residual {residuals.max():.3e} "
                              f"(limit {limit:.1e})")
     return EigenResult(eigenvalues=np.asarray(res.eigenvalues), vectors=list(res.vectors), residuals=residuals,
-                       iterations=res.steps, n_converged=n)
+                       iterations=res.steps, n_converged=len(res.eigenvalues), method="block",
+                       mass_vectors=res.mass_vectors)

@@ -27,22 +27,24 @@ Non-convergence raises ConvergenceError naming how many pairs converged.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from petsc4py import PETSc
 
 from core.errors import InputError, NumericalError
 from reduction.eigen import (
-    DEFAULT_METHOD,
     DEFAULT_OPTIONS,
     DEFAULT_SHIFT,
     RESIDUAL_LIMIT,
     RIGID_FREQUENCY_HZ,
     complete_cluster,
     solve_eigen,
+    vecs_block,
 )
 from reduction.modeset import ModeSet
 from reduction.rigid_modes import null_space_residuals, rigid_mode_vecs
+from reference.algebra.block_lanczos import mat_times_block
 from reference.algebra.constrained import ConstrainedInverse, ConstrainedSystem
 from reference.algebra.eigen import EigenProblem, EigenSolver
 
@@ -110,7 +112,8 @@ def rigid_body_modes(M: PETSc.Mat, coords: np.ndarray, *, K: PETSc.Mat | None = 
 
 def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, frame: str = "buckens",
                constraints=(), rigid: bool = False, shift: float = DEFAULT_SHIFT, options: dict | None = None,
-               prefix: str = "nomo_eigen_", progress=None, method: str | None = None) -> ModeSet:
+               prefix: str = "nomo_eigen_", progress=None, method: str | None = None,
+               timings: dict | None = None) -> ModeSet:
     """The n lowest elastic eigenmodes, M-normalised, kind "eigen" (rigid modes first if ``rigid``).
 
     free:        True: K, M of the unsupported body; False: supported (Dirichlet rows in K, M, and/or
@@ -121,8 +124,11 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
     constraints: PETSc Vecs c_i, modes satisfy c_iᵀφ = 0 exactly (interface supports, the clamped frame).
     rigid:       free bodies: prepend the six M-orthonormal rigid-body modes (kind "rigid").
     options:     SLEPc/PETSc options under ``prefix`` (reduction.eigen.DEFAULT_OPTIONS).
-    method:      reduction.eigen's method for a free body in the Buckens frame ("krylovschur", "block";
-                 None: reduction.eigen.DEFAULT_METHOD); the other problems use SLEPc.
+    method:      reduction.eigen's method ("krylovschur", "block"; None: reduction.eigen.DEFAULT_METHOD, the
+                 block method, for a free body in the Buckens frame, SLEPc for a supported one); the
+                 constrained problems use SLEPc.
+    timings:     a dict that receives the seconds of the phases ("rigid modes", reduction.eigen.solve_eigen's
+                 phases, "normalisation"; the constrained solves: "solve"), or None.
     """
     if frame not in FRAMES:
         raise InputError(f"eigenmodes: frame = {frame!r} must be one of {', '.join(FRAMES)}")
@@ -138,26 +144,26 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                          "(coords=eb.owned_node_coordinates())")
     if rigid and not free:
         raise InputError("eigenmodes: rigid=True is for free bodies (a supported body has no rigid modes)")
+    seconds = timings if timings is not None else {}
+    t = time.perf_counter()
     rig = rigid_body_modes(M, coords, K=K) if free else None
+    seconds["rigid modes"] = time.perf_counter() - t
     what = ("free, Buckens frame" if frame == "buckens" else "free, clamped-interface frame") if free else "supported"
     if progress:
         progress(f"eigenmodes: {n} modes, {what}, {len(constraints)} constraint rows")
     if constraints:
+        t = time.perf_counter()
         lam, vecs, res, its, nconv = _solve_constrained(K, M, n, constraints, shift, options, prefix, progress)
+        seconds["solve"] = time.perf_counter() - t
+        mass_vectors = None
     else:
         r = solve_eigen(K, M, n, deflation=rig.vectors if free else (), shift=shift, options=options,
-                        prefix=prefix, progress=progress, method=method, coords=coords)
+                        prefix=prefix, progress=progress, method=method, coords=coords, timings=seconds)
         lam, vecs, res, its, nconv = r.eigenvalues, r.vectors, r.residuals, r.iterations, r.n_converged
-    mv = M.createVecLeft()
-    for v in vecs:
-        if free and frame == "buckens":
-            # Deflation leaves RᵀMφ at the solver's accuracy (~1e-7 measured on a 1.6k-DOF bar), not
-            # round-off; the mean-axis conditions are imposed exactly by projecting R out (K R = 0, so the
-            # eigen residual does not change).
-            M.mult(v, mv)
-            v.maxpy((-rig.dot(mv)).tolist(), list(rig.vectors))
-        M.mult(v, mv)  # SLEPc's B-normalisation, made explicit
-        v.scale(1.0 / math.sqrt(v.dot(mv)))
+        used, mass_vectors = r.method, r.mass_vectors
+    t = time.perf_counter()
+    _mass_normalise(M, vecs, rig if free and frame == "buckens" else None, mass_vectors)
+    seconds["normalisation"] = time.perf_counter() - t
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2.0 * math.pi)
     if freqs[0] < RIGID_FREQUENCY_HZ:
         raise NumericalError(f"eigenmodes ({what}): lowest frequency {freqs[0]:.3g} Hz is below "
@@ -165,7 +171,7 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                              "supports or constraints)")
     prov = {"eigen": {"frame": frame if free else "supported", "n_constraints": len(constraints),
                       "shift": shift, "prefix": prefix, "options": {**DEFAULT_OPTIONS, **(options or {})},
-                      "method": "krylovschur" if constraints or not free else (method or DEFAULT_METHOD),
+                      "method": "krylovschur" if constraints else used,
                       "iterations": int(its), "n_converged": int(nconv), "max_residual": float(np.max(res))}}
     modes = ModeSet(vecs, ("eigen",) * len(vecs), freqs, tuple(f"eigen {i + 1}" for i in range(len(vecs))),
                     "mass", prov)
@@ -174,6 +180,31 @@ def eigenmodes(K: PETSc.Mat, M: PETSc.Mat, n: int, *, free: bool, coords=None, f
                         np.concatenate([rig.frequencies_hz, modes.frequencies_hz]), rig.generators + modes.generators,
                         "mass", {**prov, "rigid": rig.provenance})
     return modes
+
+
+def _mass_normalise(M: PETSc.Mat, vecs: list, rig: ModeSet | None, mass_vectors=None) -> None:
+    """Scale each Vec of ``vecs`` to φᵀMφ = 1 (SLEPc's B-normalisation, made explicit), in place; with ``rig``
+    (the Buckens frame) first project the rigid modes out, φ ← φ − R Rᵀ M φ.
+
+    Deflation leaves RᵀMφ at the solver's accuracy (~1e-7 measured on a 1.6k-DOF bar), not round-off; the
+    mean-axis conditions are imposed exactly by the projection (K R = 0, so the eigen residual does not change).
+    M is multiplied with all vectors as one block (2 products per mode one by one took 2.5 s for 20 modes
+    on the 156k-DOF panel, the block 0.3 s). ``mass_vectors``: M φ where the solver has them (the block
+    method's kept products), else None (one block product here).
+    """
+    if not vecs:
+        return
+    X = vecs_block(vecs)
+    MX = mat_times_block(M, X) if mass_vectors is None else np.array(mass_vectors, dtype=float)
+    mpi = M.getComm().tompi4py()
+    if rig is not None:
+        R = rig.local_array()
+        c = mpi.allreduce(R.T @ MX)                 # RᵀMφ, (6, m)
+        X -= R @ c
+        MX -= mat_times_block(M, R) @ c
+    X /= np.sqrt(mpi.allreduce(np.einsum("ij,ij->j", X, MX)))
+    for v, x in zip(vecs, X.T):
+        v.setArray(x)
 
 
 def _solve_constrained(K, M, n, C, shift, options, prefix, progress):

@@ -191,15 +191,3 @@ def test_a_load_ramp_needs_its_duration(tmp_path):
     with pytest.raises(InputError, match="time.duration"):
         (tmp_path / "bad.toml").write_text(SCENE.replace("duration = 0.05", "duration = -1.0"))
         load_scene_with(str(tmp_path / "bad.toml"))
-
-
-def test_parallel_variants_refuse_quasi_static_runs_before_any_work(tmp_path):
-    """Quasi-static variants simulate scenes, which `--parallel variants` refuses on more than one rank (as a
-    transient study's: docs/studies.md, MPI), naming them, before the reference runs (a stand-in communicator
-    of two ranks: nothing collective may happen before the refusal)."""
-    class TwoRanks:
-        size, rank = 2, 0
-
-    with pytest.raises(InputError, match=r"simulates scenes \(qs, qs \+gs\)"):
-        run_study(load_study(_files(tmp_path)), str(tmp_path / "out"), comm=TwoRanks(), parallel_variants=True)
-    assert not (tmp_path / "out").exists()

@@ -402,7 +402,7 @@ class GeneralizedAlpha:
             return new, False
         prev = self._prev
         h = self.t - prev[0]
-        best = None
+        located = []
         for i in crossed:
             ev = sys.events[i]
 
@@ -421,21 +421,27 @@ class GeneralizedAlpha:
                 return float(ev.function(self.t, self.accepted_state()))
 
             tau, _ = locate(f, values[i], new[i], h, ev.time_tolerance)
-            if best is None or tau < best[0]:
-                best = (tau, i)
-        tau, i = best
+            located.append((tau, i))
+        tau, i = min(located)
         self._restore(prev)
         if not self._step(tau):
             raise ConvergenceError(f"event '{sys.events[i].name}': the step to the event failed")
-        ev = sys.events[i]
+        # every event located within its time tolerance of the earliest happens now, in the order located
+        # (two latches reached at the same instant both engage; acting on the first alone lost the other,
+        # whose crossing lay behind the new start)
+        due = [j for tau_j, j in sorted(located) if tau_j <= tau + sys.events[j].time_tolerance]
         state = self.accepted_state()
-        self.events.append((self.t, ev.name))
-        self._close_phase(ev.name)
-        stop = ev.terminal
-        if ev.action is not None:
-            stop = (ev.action(self.t, state, sys) == "stop") or stop
+        for j in due:
+            self.events.append((self.t, sys.events[j].name))
+        self._close_phase(", ".join(sys.events[j].name for j in due))
+        stop = False
+        for j in due:
+            ev = sys.events[j]
+            stop = ev.terminal or stop
+            if ev.action is not None:
+                stop = (ev.action(self.t, state, sys) == "stop") or stop
         changed = sys.refresh_constraints()
-        if changed or ev.impact:
+        if changed or any(sys.events[j].impact for j in due):
             x, w, _ = sys.project(self.t, self.x, self.w)
             self.x, self.w = x, w
         if changed:

@@ -103,3 +103,27 @@ def test_constant_torque_and_latch_input_errors():
     from multibody import SphericalJoint
     with pytest.raises(InputError, match="needs a revolute joint"):
         Latch("l", SphericalJoint("s", hinge.marker1, hinge.marker2), 1.0, 10.0)
+
+
+def test_two_latches_reached_at_the_same_instant_both_engage():
+    """Two identical driven disks with a latch each reach their latch angle at the same instant (to round-off):
+    both latches engage there, at the closed-form time, and both are recorded (the event handling once located
+    the earliest crossing of a step and acted on it alone; the other's crossing, at the same time, was then never
+    seen again and its latch never engaged)."""
+    I, tau0, angle, k = 0.5, 2.0, 1.0, 50.0
+    disks = [rigid_body(f"disk{i}", 2.0, inertia=np.diag([0.25, 0.25, 0.5]), markers={"axle": (0, 0, 0)})
+             for i in range(2)]
+    sys = System(disks)
+    latches = []
+    for i, d in enumerate(disks):
+        sys.set_initial(d, position=(3.0 * i, 0, 0))
+        hinge = sys.add_joint(RevoluteJoint(f"axle{i}", sys.ground.marker(f"o{i}", (3.0 * i, 0, 0)), d.marker("axle"),
+                                            axis=(0, 0, 1)))
+        sys.add_force(ConstantTorque(f"drive{i}", hinge, tau0))
+        latches.append(Latch(f"lock{i}", hinge, angle, k).attach(sys))
+    res = GeneralizedAlpha(sys, 1e-3, rho_inf=1.0).run(1.0)
+    t_L = math.sqrt(2 * I * angle / tau0)
+    for latch in latches:
+        assert latch.engaged, [e for e in res.events]
+        assert abs(latch.time - t_L) <= _event_time_bound(latch, tau0 * t_L / I), (latch.time, t_L)
+    assert sorted(e[1] for e in res.events) == ["latch lock0", "latch lock1"]

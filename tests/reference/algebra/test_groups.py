@@ -38,11 +38,11 @@ if comm.rank == 1:
     eps.setWhichEigenpairs(SLEPc.EPS.Which.SMALLEST_REAL)
     eps.setTolerances(1e-12, 1000)
     eps.solve()
-    print("lambda_min", eps.getEigenvalue(0).real, flush=True)
+    print(f"lambda_min {eps.getEigenvalue(0).real!r}", flush=True)   # one write: ranks share stdout
     eps.destroy()
     A.destroy()
 free_group(sub)
-print("rank", comm.rank, "done", flush=True)
+print(f"rank {comm.rank} done", flush=True)            # one write per line (print(a, b) writes its parts apart)
 """
 
 

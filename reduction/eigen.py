@@ -53,8 +53,8 @@ DEFAULT_STORAGE = "sbaij"
 # "krylovschur": SLEPc, one solve per basis vector; "block": block Lanczos (reference/algebra/block_lanczos.py),
 # MUMPS solves of a block of right-hand sides at once. The default for a free body (rigid modes deflated, the
 # node coordinates given, M positive definite) is the block method: on the 156k-DOF panel (20 modes, tol 1e-10)
-# it took 1.29x and 1.44x the bound of one factorisation plus one solve per mode, SLEPc 2.52x and 2.25x, in two
-# runs of `bench/bench_reduction.py --skip-reduce --touch-gb 3` (a loaded machine; read the ratios of one run).
+# it took 1.43x the bound of one factorisation plus one solve per mode, SLEPc 2.27x, with the machine alone
+# (`bench/bench_reduction.py --skip-reduce --touch-gb 3`; docs/mode-sets.md).
 # Every other problem (supported bodies, constraints) stays with SLEPc.
 METHODS = ("krylovschur", "block")
 DEFAULT_METHOD = "block"

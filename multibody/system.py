@@ -38,7 +38,7 @@ class _JointBatch:
         self.cls, self.joints, self.g1, self.g2 = cls, list(joints), g1, g2
         self.ne = cls.n_equations
         self.k = len(self.joints)
-        self.revolute = issubclass(cls, RevoluteJoint)
+        self.revolute = False          # set by System._build_constraints: revolute joints force elements read
 
 
 class _InterfacePlan:
@@ -236,6 +236,8 @@ class System:
             row += j.n_equations
         self.n_c = row
         batches: "OrderedDict[tuple, list]" = OrderedDict()
+        read = {id(getattr(f, a)) for f in self.forces for a in ("joint", "joint1", "joint2")
+                if getattr(f, a, None) is not None}
         for j in active:
             g1 = -1 if j.marker1.body is None else self.body_location[id(j.marker1.body)][0]
             g2 = -1 if j.marker2.body is None else self.body_location[id(j.marker2.body)][0]
@@ -244,6 +246,9 @@ class System:
         self._iface_plan = None
         for (cls, g1, g2), js in batches.items():
             bt = _JointBatch(cls, js, g1, g2)
+            # the batch's angles, rates and axis rows are set in the evaluation only where force elements read
+            # them (springs, pulley loops, latches); elsewhere they cost more than the lazy per-joint path
+            bt.revolute = issubclass(cls, RevoluteJoint) and any(id(j) in read for j in js)
             bt.rows = np.array([self.joint_rows[id(j)] for j in js]).reshape(bt.k, bt.ne)
             for side, gi, attr in ((1, g1, "marker1"), (2, g2, "marker2")):
                 mks = [getattr(j, attr) for j in js]

@@ -651,8 +651,7 @@ class System:
         for b in self.kgeo_bodies:
             gs = b.geometric_stiffening
             gather = gs.gather_plan(plan, b.name)
-            _, ws = self.body_slices(b)
-            xs, _ = self.body_slices(b)
+            xs, ws = self.body_slices(b)
             w0 = ws.start
             acc0 = wd[w0:w0 + 3] if self.gravity is None else wd[w0:w0 + 3] - self.gravity
             A = A_flat[plan.name_flat[b.name]]

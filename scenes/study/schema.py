@@ -309,7 +309,6 @@ def _quasi_static_variant(src, base, where, name, t, body_over, paper, parsed, p
     one flexible body whose interfaces fit its case, lasts longer than the settle window, and holds
     its loads constant over that window (a load still changing there is no static load case).
     """
-    from scenes.simulate import load_scene_with
 
     known_keys(src, t, QUASI_STATIC_KEYS, where)
     arg = t["scenes"]
@@ -329,15 +328,7 @@ def _quasi_static_variant(src, base, where, name, t, body_over, paper, parsed, p
         path = os.path.normpath(os.path.join(base, arg_k))
         if not os.path.isfile(path):
             raise InputError(f"{src}: {where} scenes names '{arg_k}', which does not exist (resolved: {path})")
-        try:
-            sc = load_scene_with(path, scene_over, body_over)
-        except InputError as exc:
-            raise InputError(f"{src}: {where} scene '{arg_k}': {exc}") from None
-        flexible = [b for b in sc.bodies.values() if b.kind == "flexible"]
-        if len(flexible) != 1:
-            raise InputError(f"{src}: {where} scene '{arg_k}' has {len(flexible)} flexible bodies; a static study "
-                             "compares the points of one flexible body: give a scene with exactly one")
-        body = flexible[0]
+        sc, body = _the_flexible_body(src, where, arg_k, path, scene_over, body_over, "static")
         _check_body_fits(src, where, f"the body file of scene '{arg_k}' body '{body.name}'", body.resolved_file,
                          [case_entry], points)
         if body_file is not None and body.body_file != body_file:
@@ -364,6 +355,22 @@ def _quasi_static_variant(src, base, where, name, t, body_over, paper, parsed, p
                    scenes=tuple(paths))
 
 
+def _the_flexible_body(src, where, name, path, scene_over, body_over, kind):
+    """(the scene at ``path`` read with the variant's overrides, its one flexible body), or the error that
+    names the scene and says why a ``kind`` study needs exactly one."""
+    from scenes.simulate import load_scene_with
+
+    try:
+        sc = load_scene_with(path, scene_over, body_over)
+    except InputError as exc:
+        raise InputError(f"{src}: {where} scene '{name}': {exc}") from None
+    flexible = [b for b in sc.bodies.values() if b.kind == "flexible"]
+    if len(flexible) != 1:
+        raise InputError(f"{src}: {where} scene '{name}' has {len(flexible)} flexible bodies; a {kind} study "
+                         "compares the points of one flexible body: give a scene with exactly one")
+    return sc, flexible[0]
+
+
 def _check_body_fits(src, where, what, bf, parsed, points) -> None:
     """The cases' supports are interface supports and act, like their loads and the points, on ``bf``'s interfaces."""
     for c, case in parsed:
@@ -383,7 +390,6 @@ def _check_body_fits(src, where, what, bf, parsed, points) -> None:
 
 def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, points) -> Variant:
     """A transient study's modal variant: the scene, its one flexible body reduced with the variant's modes."""
-    from scenes.simulate import load_scene_with
 
     known_keys(src, t, SCENE_MODAL_KEYS, where)
     scene = t.get("scene")
@@ -403,15 +409,7 @@ def _scene_variant(src, base, where, name, t, body_over, paper, case_entry, poin
     if "dt" in t:
         scene_over["solver.dt"] = _number(src, where, "dt", t["dt"])
         scene_over["output.dt"] = scene_over["solver.dt"]
-    try:
-        sc = load_scene_with(scene_path, scene_over, body_over)
-    except InputError as exc:
-        raise InputError(f"{src}: {where} scene '{scene}': {exc}") from None
-    flexible = [b for b in sc.bodies.values() if b.kind == "flexible"]
-    if len(flexible) != 1:
-        raise InputError(f"{src}: {where} scene '{scene}' has {len(flexible)} flexible bodies; a transient study "
-                         "compares the points of one flexible body: give a scene with exactly one")
-    body = flexible[0]
+    _, body = _the_flexible_body(src, where, scene, scene_path, scene_over, body_over, "transient")
     _check_body_fits(src, where, f"the body file of scene body '{body.name}'", body.resolved_file, [case_entry], points)
     return Variant(name, "modal", body=body.body_file, overrides=body_over, scene=scene_path,
                    scene_overrides=scene_over, paper_error=paper)
